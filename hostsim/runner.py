@@ -20,6 +20,13 @@ delayed frame becoming ready, a node's timer):
      `controller_compute_us`), what it sends from a timer leaves at once;
   4. if the bus is idle, the queued frames arbitrate.
 
+Fault injection (RunConfig.faults, hostsim/faults/): the injector's starts, ends and plant
+samples are events of this loop too (applied first at their instant); every frame a node
+queues passes its `transmit` rules; a port it unpowers (drive power loss, controller crash)
+neither receives, nor steps, nor sends; a port it holds (controller overrun) receives but
+does not step until the hold ends; a bus-off port receives nothing. Without faults none of
+this runs, and a run with faults is the same as without up to its first injection.
+
 Cost accounting (perf_counter_ns around each part) splits the wall time per cycle into
 firmware, drives, plant, bus and listeners (logging).
 """
@@ -32,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hostsim.bus import LockstepBus
+from hostsim.faults.injector import FaultInjector, parse_specs
 from hostsim.recorder import Fault, Recorder
 from hostsim.scenario import CLEAR_FAULT, INJECT_FAULT, OPERATOR_RESET, Event, Scenario
 from hostsim.system import FRICTIONS, PLANTS, RunConfig, build_system
@@ -70,6 +78,7 @@ class RunResult:
     platform: dict | None
     reference_posture: dict | None
     controller: dict | None = None
+    injected: list[dict] | None = None  # one object per fault spec (hostsim/faults/outcome.py)
 
     def as_dict(self) -> dict:
         sim_s = self.sim_time_us / 1e6
@@ -91,6 +100,7 @@ class RunResult:
             "platform": self.platform,
             "reference_posture": self.reference_posture,
             "controller": self.controller,
+            "injected": self.injected or [],
         }
 
 
@@ -111,8 +121,14 @@ class LockstepRunner:
             if hasattr(p.node, "observer"):
                 p.node.observer = self._on_control
         self.now_us = 0
-        self._pending: list[tuple[int, int, int, object]] = []
+        self._pending: list[tuple[int, int, int, object, bool]] = []
         self._seq = 0
+        self._unpowered: set[int] = set()
+        self._held: dict[int, int] = {}  # port -> time its steps may resume
+        specs = parse_specs(cfg.faults)
+        self.faults = FaultInjector(specs, self) if specs else None
+        if self.faults is not None:
+            self.add_probe(self.faults)
         self.cost_ns = {"firmware": 0, "drives": 0, "plant": 0, "bus": 0, "listeners": 0}
         self.stop_requested = False
 
@@ -143,14 +159,51 @@ class LockstepRunner:
         """Every delivered frame also goes to listener(frame, now_us, sender_port)."""
         self.listeners.append(listener)
 
+    # -- fault injection's hooks (hostsim/faults/injector.py) ----------------------------
+    def unpower(self, port: int) -> None:
+        """The node at port goes dark: it no longer receives, steps or sends."""
+        self._unpowered.add(port)
+        self.bus.flush(port)
+
+    def power(self, port: int) -> None:
+        self._unpowered.discard(port)
+
+    def hold(self, port: int, until_us: int) -> None:
+        """The node at port receives but does not step before until_us."""
+        self._held[port] = max(until_us, self._held.get(port, until_us))
+
+    def _gate(self, port: int, due):
+        """A node's next step as the faults allow it."""
+        if port in self._unpowered:
+            return None
+        held = self._held.get(port)
+        return due if held is None else held
+
+    def _transmit(self, port: int, frame, t: int) -> None:
+        """A frame enters port's transmit queue through the fault rules."""
+        if port in self._unpowered:
+            return
+        for delay, out in self.faults.transmit(port, frame, t):
+            if delay:
+                heapq.heappush(self._pending, (t + delay, self._seq, port, out, True))
+                self._seq += 1
+            else:
+                self.bus.queue(port, out)
+
     # -- the event loop ---------------------------------------------------------------
     def _next_time(self, dues: list) -> int | None:
         """Earliest event time; fills dues with each node's next_step_us()."""
         t = self.bus.next_event_us()
         if self._pending and (t is None or self._pending[0][0] < t):
             t = self._pending[0][0]
+        faults = self.faults
+        gated = faults is not None and (self._unpowered or self._held)
+        if faults is not None and faults.due_us is not None and (t is None or faults.due_us < t):
+            t = faults.due_us
         for i, p in enumerate(self.ports):
             due = p.node.next_step_us()
+            if gated:
+                due = self._gate(p.port, due)
             dues[i] = due
             if due is not None and (t is None or due < t):
                 t = due
@@ -164,6 +217,7 @@ class LockstepRunner:
         friction_drifts = self.system.friction_drifts
         same_instant = 0
         dues = [None] * len(self.ports)
+        faults = self.faults
         while True:
             t = self._next_time(dues)
             if t is None or t > end_us:
@@ -177,6 +231,14 @@ class LockstepRunner:
                 same_instant = 0
             self.now_us = t
             touched = ()
+            gated = False
+            if faults is not None:
+                if faults.due_us is not None and faults.due_us <= t:
+                    faults.on_time(t)
+                held = self._held
+                for port in [port for port, until in held.items() if until <= t]:
+                    del held[port]
+                gated = bool(self._unpowered or held)
             t0 = perf()
             delivered = bus.deliver_due(t)
             t1 = perf()
@@ -199,14 +261,27 @@ class LockstepRunner:
                 for p in self.ports:
                     if p.port == sender:
                         continue
+                    if faults is not None and (
+                        p.port in self._unpowered or not bus.receives(p.port)
+                    ):
+                        continue
                     t0 = perf()
                     if p.node.receive(frame, t):
                         touched.append(p)
                     cost[p.kind] += perf() - t0
             while self._pending and self._pending[0][0] <= t:
-                _, _, port, frame = heapq.heappop(self._pending)
-                bus.queue(port, frame)
+                _, _, port, frame, filtered = heapq.heappop(self._pending)
+                if faults is None:
+                    bus.queue(port, frame)
+                elif port in self._unpowered:
+                    continue
+                elif filtered:  # delayed by a fault rule: the rules had their say
+                    bus.queue(port, frame)
+                else:
+                    self._transmit(port, frame, t)
             for i, p in enumerate(self.ports):
+                if gated and (p.port in self._unpowered or p.port in self._held):
+                    continue
                 responding = p in touched
                 # a node's timer can only have moved if it received something
                 due = p.node.next_step_us() if responding else dues[i]
@@ -221,10 +296,12 @@ class LockstepRunner:
                 delay = p.slot.response_delay_us() if responding else 0
                 for frame in frames:
                     if delay:
-                        heapq.heappush(self._pending, (t + delay, self._seq, p.port, frame))
+                        heapq.heappush(self._pending, (t + delay, self._seq, p.port, frame, False))
                         self._seq += 1
-                    else:
+                    elif faults is None:
                         bus.queue(p.port, frame)
+                    else:
+                        self._transmit(p.port, frame, t)
             t0 = perf()
             bus.start_if_idle(t)
             cost["bus"] += perf() - t0
@@ -311,6 +388,10 @@ class LockstepRunner:
             "max_queue_depth": stats.max_queue_depth,
             "rejected_frames": controller["rejected_frames"]
             + sum(d.telemetry()["rejected_frames"] for d in self.drives),
+            "corrupted_frames": stats.corrupted_frames,
+            "error_frames": stats.error_frames,
+            "bus_off_events": stats.bus_off_events,
+            "discarded_frames": stats.discarded_frames,
         }
         platform = None
         if hasattr(self.plant, "platform_truth"):
@@ -359,4 +440,5 @@ class LockstepRunner:
             platform=platform,
             reference_posture=rec.reference_posture_deg(n),
             controller=controller,
+            injected=self.faults.results() if self.faults is not None else [],
         )

@@ -10,7 +10,7 @@ uniformly per response) and its cost account (`kind`: firmware or drives).
 Randomness comes from named streams: `RandomStreams(seed).rng(name)` is a generator seeded
 from (seed, crc32(name)), so adding a stream, or drawing more from one, never changes the
 others. Names in use: "controller.compute", "drive<n>.response", "drive<n>.sensors",
-"friction.drift".
+"friction.drift", and "faults.<i>" for the i-th fault spec (hostsim/faults/injector.py).
 
 Units: time in integer microseconds, lengths in metres (plant), bit rates in bit/s.
 """
@@ -50,6 +50,9 @@ class RunConfig:
     rod_params: RodParams = field(default_factory=RodParams)
     drive_config: DriveConfig = field(default_factory=DriveConfig)
     pd_design: PdDesign | None = None  # None: the design for the plant (hostsim/tuning.py)
+    # fault specs (strings like "drop:0x182@3s+300ms" or hostsim.faults.FaultSpec), applied
+    # by the lockstep runner (hostsim/faults/injector.py); their randomness is "faults.<i>"
+    faults: tuple = ()
 
 
 class RandomStreams:

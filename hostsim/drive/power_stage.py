@@ -14,6 +14,11 @@ real drive run at tens of kHz, far faster than the 500 Hz bus cycle). Units: A, 
   braking to zero at the commanded deceleration (0x6085), within the current limit; OFF
   leaves the bridge open: current decays with the loop and the bridge never drives
   against the motor.
+- Polarity (`polarity`, +1; host-side fault injection sets -1, hostsim/faults/): a motor
+  runaway, as a swapped phase or a commutation offset of 180 deg makes it. The current the
+  bridge drives is the opposite of every reference, in TORQUE and in BRAKE alike (the
+  braking speed loop then pushes the motor faster instead of slowing it); only OFF, which
+  opens the bridge, stops it. The current loop and the limits act as before.
 """
 
 import math
@@ -35,6 +40,7 @@ class PowerStage:
         self.current_A = 0.0
         self.limited = False
         self.current_limit_A = params.current_limit_A  # the drive may lower it (0x6073)
+        self.polarity = 1  # -1: runaway, the bridge drives the opposite of the reference
         self.brake_speed_ref = 0.0
         self.brake_decel_rad_s2 = 0.0
         self._h_cached = -1.0
@@ -76,6 +82,8 @@ class PowerStage:
             ref = max(-lim, min(lim, ref))
         else:
             ref = self.current_ref_A
+        if self.polarity < 0:
+            ref = -ref
         i = ref + (self.current_A - ref) * self._decay
         ra = self.motor.resistance_ohm
         emf = self.motor.back_emf_V_s_per_rad * speed_rad_s

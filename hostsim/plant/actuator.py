@@ -26,6 +26,9 @@ the nut (N, compression positive: the load pushes the rod in) over a sub-step h 
   estimate (the two losses are then equal). The loss sticks like Coulomb friction
   (Karnopp), on top of a plugged-in friction object too; a screw efficiency of 1 leaves all
   friction to the plugged object.
+- External push (`external_N`, N, compression positive; host-side fault injection sets it,
+  hostsim/faults/): a force on the rod from outside, added to the load on the nut. The
+  plants add it to their load-cell read-out (rod_force_N); it does not act on the trunk.
 - Holding brake (`braked`): an ideal brake on the shaft, which stops and stays at its angle
   whatever the torque; the power stage and a plugged friction object still run.
 
@@ -68,6 +71,7 @@ class Actuator:
         "friction",
         "friction_step",
         "braked",
+        "external_N",
         "min_length_m",
         "max_length_m",
         "peak_force_N",
@@ -108,6 +112,7 @@ class Actuator:
         self.friction = None
         self.friction_step = None
         self.braked = False
+        self.external_N = 0.0
         x = self.x_min + p * self.theta
         self.min_length_m = x
         self.max_length_m = x
@@ -136,7 +141,9 @@ class Actuator:
         return self.km * (stage.current_A if stage is not None else 0.0)
 
     def step(self, f: float, h: float) -> None:
-        """Advance one sub-step h (s) under the load force f (N, compression positive)."""
+        """Advance one sub-step h (s) under the load force f (N, compression positive), to
+        which the external push is added."""
+        f += self.external_N
         w = self.w
         p = self.p
         stage_step = self.stage_step
@@ -220,6 +227,11 @@ class ActuatorReadouts:
         """An ideal holding brake on the motor shaft: engaged, the shaft stops and stays at
         its angle whatever the torque (tests hold actuators at fixed lengths with it)."""
         self.actuators[rod].set_brake(engaged)
+
+    def set_external_force(self, rod: int, force_N: float) -> None:
+        """An external push on rod (N, compression positive) from now on; 0 removes it."""
+        self.actuators[rod].external_N = float(force_N)
+        self._forces_fresh = False  # the coupled plant's cached read-outs include the push
 
     def motor_angle_rad(self, rod: int) -> float:
         return self.actuators[rod].theta

@@ -52,7 +52,11 @@ The motor line is hostsim/plant/actuator.py's model (J the rotor inertia alone),
   V = tr(Km (I - R)) / 2 with Km = diag(sum k - 2 k_j), moment -vee(Km R - R^T Km) / 2, which
   is -k_j phi_j for small rotations phi (exactly -k sin(phi) for a rotation by phi about one axis).
 - M_d(t): disturbance moment, a callable t_s -> (Mx, My, Mz) in the fixed frame (default
-  none).
+  none), plus a constant external moment `set_external_moment((Mx, My, Mz))` (fixed frame,
+  N m; fault injection pushes the trunk with it).
+- External push on a rod (`set_external_force`, fault injection): added to the load on the
+  nut and to the load-cell read-out (`rod_force_N`, `rod_forces_N`), not to the trunk: it
+  stands for someone pushing on the rod itself.
 - I: inertia about O in the body frame, (3.7, 3.6, 0.6) kg m^2 (lateral, flexion, axial;
   de Leva 1996 via DESIGN.md).
 
@@ -241,6 +245,7 @@ class CoupledPlant(ActuatorReadouts):
         ks = kx + ky + kz
         self._kmat = (ks - 2.0 * kx, ks - 2.0 * ky, ks - 2.0 * kz)
         self.disturbance_Nm = disturbance_Nm
+        self.external_moment_Nm: tuple[float, float, float] | None = None
 
         # state: the actuators (hostsim/plant/actuator.py, rotor inertia only) and the platform
         self.actuators = build_actuators(
@@ -279,6 +284,14 @@ class CoupledPlant(ActuatorReadouts):
         """Integrate up to t_us (no-op if already there); never goes back in time."""
         if self.now_us < t_us:
             _advance(self, t_us)
+
+    def set_external_moment(self, moment_Nm: Sequence[float] | None) -> None:
+        """A constant moment on the trunk (fixed frame, N m) from now on; None removes it."""
+        if moment_Nm is None or not any(moment_Nm):
+            self.external_moment_Nm = None
+        else:
+            mx, my, mz = (float(v) for v in moment_Nm)
+            self.external_moment_Nm = (mx, my, mz)
 
     # -- read-outs (truth; sensors live in the drives) ------------------------------------
     def rod_force_N(self, rod: int) -> float:
@@ -443,7 +456,7 @@ class CoupledPlant(ActuatorReadouts):
             f = self._k * (x - lengths[rod]) + self._c * (v - (m[0] * wx + m[1] * wy + m[2] * wz))
             if self._no_tension and f < 0.0:
                 f = 0.0
-            self._force[rod] = f
+            self._force[rod] = f + self.actuators[rod].external_N
         self._forces_fresh = True
 
     def _record_platform(self) -> None:
@@ -491,6 +504,7 @@ def _advance(plant: CoupledPlant, t_us: int) -> None:
     weight = plant._weight
     cx, cy, cz = plant._com
     dist = plant.disturbance_Nm
+    ext = plant.external_moment_Nm
     q0, q1, q2, q3 = plant._q
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = plant._r
     wx, wy, wz = plant._om
@@ -551,6 +565,11 @@ def _advance(plant: CoupledPlant, t_us: int) -> None:
         mz_sum += cx * fy - cy * fx - cdz * wz - 0.5 * (k1 * r10 - k0 * r01)
         if dist is not None:
             ddx, ddy, ddz = dist(now * 1e-6)
+            mx_sum += r00 * ddx + r10 * ddy + r20 * ddz
+            my_sum += r01 * ddx + r11 * ddy + r21 * ddz
+            mz_sum += r02 * ddx + r12 * ddy + r22 * ddz
+        if ext is not None:
+            ddx, ddy, ddz = ext
             mx_sum += r00 * ddx + r10 * ddy + r20 * ddz
             my_sum += r01 * ddx + r11 * ddy + r21 * ddz
             mz_sum += r02 * ddx + r12 * ddy + r22 * ddz

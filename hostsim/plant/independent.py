@@ -9,7 +9,8 @@ brake) pushing an independent equivalent load (hostsim/plant/params.py, RodLoadP
 Its mass is reflected through the screw into the actuator's inertia, J_eff = J_rotor + m p^2
 (p = lead / 2 pi); the actuator sees the static part F_s = c x' + k (x - x_rest) + F0 as
 the load force (the screw's loss on the inertial part is neglected). The rod force read-out
-(the load cell) is the whole F, with x'' = p (w_new - w) / h over the sub-step.
+(the load cell) is the whole F, with x'' = p (w_new - w) / h over the sub-step, plus an
+external push on the rod if one is set (`set_external_force`, fault injection).
 hostsim/plant/coupled.py couples the rods through the wearer's trunk instead. Both
 implement hostsim.plant.protocol.Plant.
 
@@ -74,7 +75,7 @@ class IndependentRodPlant(ActuatorReadouts):
                 w = act.w
                 static_N = c * (p * w) + k * (act.x_min + p * act.theta - x_rest) + f0
                 act.step(static_N, h)
-                f = m * (p * (act.w - w) / h) + static_N
+                f = m * (p * (act.w - w) / h) + static_N + act.external_N
                 force[rod] = f
                 if abs(f) > peak[rod]:
                     peak[rod] = abs(f)

@@ -380,7 +380,7 @@ class PaperModePlant(ActuatorReadouts):
 
     # -- read-outs ----------------------------------------------------------------------------
     def rod_force_N(self, rod: int) -> float:
-        return self._load[rod]
+        return self._load[rod] + self.actuators[rod].external_N
 
     def posture_rad(self) -> tuple[float, float, float]:
         """The trajectory's posture at the current time (the paper's waist follows it)."""

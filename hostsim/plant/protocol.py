@@ -32,6 +32,9 @@ class Plant(Protocol):
     def set_holding_brake(self, rod: int, engaged: bool = True) -> None:
         """Engage (or release) an ideal holding brake on rod's motor shaft."""
 
+    def set_external_force(self, rod: int, force_N: float) -> None:
+        """An external push on rod (N, compression positive) from now on; 0 removes it."""
+
     def advance_to(self, t_us: int) -> None:
         """Integrate up to t_us; a no-op if already there, never back in time."""
 
