@@ -23,17 +23,25 @@ The `exohil` command is a front end to these names; scripts and tests can use th
     runner.add_probe(exohil.CycleRecord("run.csv", runner.plant, runner.drives))
     result = runner.run()
 
+    result = exohil.run("rod-exercise", duration_s=4.0, faults=["push:2@3s+500ms:400N"])
+    result.as_dict()["injected"]    # detection, safe time, overtravel, force per fault
+    exohil.parse_spec("drop:0x182@3s+300ms").t_us                     # 3000000
+
 Stable names (kept compatible across minor versions; everything else under firmware/,
 protocol/ and hostsim/ may move): `run`, `scenario`, `scenarios`, `Scenario`, `Event`,
 `INJECT_FAULT`, `CLEAR_FAULT`, `OPERATOR_RESET`, `RunConfig`, `build_system`,
 `LockstepRunner` (with `add_probe`, `add_listener`, `run`, `run_until`, `apply_event`,
 `result`), `RunResult` (`as_dict()` has the keys of `exohil run --json`), `CycleRecord`,
-`read_record`, `FrameLogger`, `__version__`.
+`read_record`, `FrameLogger`, `__version__`; fault injection (hostsim/faults/, docs/faults.md):
+`FaultSpec`, `FaultSpecError`, `parse_spec`, `FAULT_KINDS` (hostsim.faults.KINDS), and
+`RunConfig(faults=...)` / `run(..., faults=[...])` taking spec strings or FaultSpec objects.
 """
 
 from importlib import metadata as _metadata
 
 from hostsim.canio import FrameLogger
+from hostsim.faults import KINDS as FAULT_KINDS
+from hostsim.faults import FaultSpec, FaultSpecError, parse_spec
 from hostsim.record import CycleRecord, read_record
 from hostsim.runner import LockstepRunner, RunResult
 from hostsim.scenario import (
@@ -53,10 +61,13 @@ except _metadata.PackageNotFoundError:  # running from a source tree that is not
 
 __all__ = [
     "CLEAR_FAULT",
+    "FAULT_KINDS",
     "INJECT_FAULT",
     "OPERATOR_RESET",
     "CycleRecord",
     "Event",
+    "FaultSpec",
+    "FaultSpecError",
     "FrameLogger",
     "LockstepRunner",
     "RunConfig",
@@ -64,6 +75,7 @@ __all__ = [
     "Scenario",
     "__version__",
     "build_system",
+    "parse_spec",
     "read_record",
     "run",
     "scenario",
@@ -90,7 +102,7 @@ def run(scenario_or_name="lumbar", duration_s: float | None = None, **config) ->
     """Run a scenario (a name or a Scenario) in lockstep and return its result.
 
     duration_s defaults to the scenario's own; other keywords are RunConfig fields (seed,
-    plant, friction, bitrate, ...)."""
+    plant, friction, bitrate, faults: a list of spec strings or FaultSpec, ...)."""
     sc = scenario(scenario_or_name) if isinstance(scenario_or_name, str) else scenario_or_name
     if duration_s is None:
         duration_s = sc.default_duration_s

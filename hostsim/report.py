@@ -1,4 +1,9 @@
-"""Human-readable summary of a run (the JSON form is RunResult.as_dict())."""
+"""Human-readable summary of a run (the JSON form is RunResult.as_dict()).
+
+The injected faults (`injected`, hostsim/faults/outcome.py) get a table: spec, injection,
+detection (s), EMCY code, stop category, safe (s), overtravel beyond the hard stroke (mm),
+peak rod force after the injection (N), then one line each saying what detected it.
+"""
 
 
 def _fmt(value, spec: str) -> str:
@@ -84,6 +89,20 @@ def format_summary(result: dict) -> str:
         )
     cost = result["cost_us_per_cycle"]
     lines.append("cost per cycle (us): " + ", ".join("%s %.1f" % (k, v) for k, v in cost.items()))
+    bus_errors = [
+        (bus.get(key) or 0, text)
+        for key, text in (
+            ("corrupted_frames", "corrupted frames"),
+            ("error_frames", "error frames"),
+            ("bus_off_events", "bus-off events"),
+            ("discarded_frames", "frames discarded (bus off or power lost)"),
+        )
+    ]
+    if any(n for n, _ in bus_errors):
+        lines.append("bus errors: " + ", ".join("%d %s" % (n, text) for n, text in bus_errors))
+    injected = result.get("injected") or []
+    if injected:
+        lines.extend(_injected_table(injected))
     if result["faults"]:
         lines.append("faults:")
         for fault in result["faults"]:
@@ -93,3 +112,34 @@ def format_summary(result: dict) -> str:
     else:
         lines.append("faults: none")
     return "\n".join(lines)
+
+
+def _injected_table(injected) -> list[str]:
+    lines = [
+        "injected faults:",
+        "  %-28s %9s %9s %6s %4s %9s %9s %9s"
+        % ("spec", "inject s", "detect s", "code", "cat", "safe s", "over mm", "force N"),
+    ]
+    for item in injected:
+        code = "-" if item["code"] is None else "0x%04X" % item["code"]
+        lines.append(
+            "  %-28s %9s %9s %6s %4s %9s %9s %9s"
+            % (
+                item["spec"],
+                _fmt(item["t_inject_s"], ".4f"),
+                _fmt(item["t_detect_s"], ".4f") if item["detected"] else "never",
+                code,
+                _fmt(item["stop_category"], "d"),
+                _fmt(item["t_safe_s"], ".4f"),
+                _fmt(item["max_overtravel_mm"], ".2f"),
+                _fmt(item["max_force_N"], ".1f"),
+            )
+        )
+    for item in injected:
+        if item["detected_by"]:
+            lines.append("  %s: detected by %s" % (item["spec"], item["detected_by"]))
+        elif item["t_inject_s"] is None:
+            lines.append("  %s: not injected (the run ended first)" % item["spec"])
+        else:
+            lines.append("  %s: NOT DETECTED" % item["spec"])
+    return lines

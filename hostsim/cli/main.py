@@ -8,6 +8,7 @@
     exohil protocol dbc|eds|doc [-o FILE]
     exohil firmware build -o DIR
     exohil scenarios [--json]
+    exohil faults [--json]                   (run --fault SPEC, repeatable: docs/faults.md)
 
 Exit status (docs/cli.md): 0 ok; 1 the command ran but its result failed a check (a run
 that never tracked, ended FAILED or STOPPED unasked, or left the stroke; fk lengths that no
@@ -30,6 +31,7 @@ import sys
 from hostsim.cli import args as cli_args
 from hostsim.cli import budget as cli_budget
 from hostsim.cli import dump as cli_dump
+from hostsim.cli import faults as cli_faults
 from hostsim.cli import firmware as cli_firmware
 from hostsim.cli import geometry as cli_geometry
 from hostsim.cli import output as cli_output
@@ -51,7 +53,9 @@ exit status (docs/cli.md):
   {cli_verdict.EXIT_OK}    the run completed and passed its checks
   {cli_verdict.EXIT_RUN_FAILED}    the run completed but failed a check, one line each on stderr
        ("exohil: run failed: ..."): the controller never tracked, ended FAILED, or ended
-       STOPPED in a scenario without a drive fault, or a rod left 165..335 mm
+       STOPPED in a scenario without a drive fault and with no --fault injected, or a rod
+       left 165..335 mm; an injected fault that nothing detected is not by itself a failure
+       (its `injected` entry says detected: false)
   {cli_verdict.EXIT_USAGE}    bad argument or unusable environment, one line on stderr; nothing ran
   {cli_verdict.EXIT_INTERRUPTED}  interrupted (Ctrl-C, SIGTERM): the log is closed, the summary
        printed
@@ -179,6 +183,15 @@ def build_parser() -> OneLineParser:
         help="shaft friction: Coulomb + viscous, or modified LuGre with drift",
     )
     run.add_argument(
+        "--fault",
+        type=cli_faults.fault_spec,
+        action="append",
+        default=[],
+        metavar="SPEC",
+        help="inject a fault, KIND[:TARGET]@TIME[+DURATION][:VALUE], e.g. drop:0x182@3s+300ms "
+        "or push:2@3s+500ms:400N (repeatable; `exohil faults` lists the kinds)",
+    )
+    run.add_argument(
         "--mirror",
         default=None,
         metavar="INTERFACE[:CHANNEL]",
@@ -197,6 +210,7 @@ def build_parser() -> OneLineParser:
     cli_firmware.register(sub)
     cli_plot.register(sub)
     cli_scenarios.register(sub)
+    cli_faults.register(sub)
     return parser
 
 
@@ -269,8 +283,12 @@ def cmd_run(args) -> int:
         plant=args.plant,
         friction=args.friction,
         coupled=coupled,
+        faults=tuple(args.fault),
     )
-    runner = LockstepRunner(scenario, config)
+    try:
+        runner = LockstepRunner(scenario, config)
+    except ValueError as exc:  # a fault the chosen plant cannot take (push-trunk, independent)
+        raise UsageError(str(exc)) from None
     mirror_bus = _open_mirror(args.mirror) if args.mirror else None
     logger = None
     bar = None

@@ -8,9 +8,15 @@ way, one line apiece, from the run's summary (RunResult.as_dict(), the JSON `exo
   which covers tracked cycles only, is null), e.g. set-up failed or the drives never
   reached OPERATION ENABLED;
 - the controller ended FAILED (set-up failed: never asked for), or STOPPED when the
-  scenario injects no drive fault (the `fault` scenario does, and recovers);
+  scenario injects no drive fault (the `fault` scenario does, and recovers) and no fault
+  of `run --fault` was injected (a stop is the reaction a fault asks for);
 - a rod left its physical range, 165..335 mm (protocol/units.py), by more than the
   RANGE_TOLERANCE_MM its end-stop springs yield: the plant went where the hardware cannot.
+
+No other rule looks at the injected faults: one that nothing detected is not a failure by
+itself (a delayed TPDO2 or one late step may well go unnoticed, rightly), so it fails a run
+only through these checks, e.g. a rod that left its range; its `injected` entry says
+`detected: false` for scripts that demand detection.
 
 hostsim/cli/main.py prints each line on stderr as "exohil: run failed: ..." and exits with
 EXIT_RUN_FAILED; docs/cli.md lists the exit statuses. Lengths in mm.
@@ -36,16 +42,22 @@ def asks_for_stop(scenario) -> bool:
     return any(event.action == INJECT_FAULT for event in scenario.events)
 
 
+def faults_injected(result: dict) -> bool:
+    """True if a fault of `run --fault` took effect during the run."""
+    return any(item["t_inject_s"] is not None for item in result.get("injected") or ())
+
+
 def problems(result: dict, scenario) -> list[str]:
     """One line per failed check (empty: the run is good)."""
     lines = []
     phase = result["controller_phase"]
+    stop_asked = asks_for_stop(scenario) or faults_injected(result)
     if all(rod["max_error_mm"] is None for rod in result["rods"]):
         lines.append(
             f"the controller never tracked (no cycle in phase RUN; it ended in {phase})"
             + _reason(result)
         )
-    if phase == "FAILED" or (phase == "STOPPED" and not asks_for_stop(scenario)):
+    if phase == "FAILED" or (phase == "STOPPED" and not stop_asked):
         lines.append(
             f"the controller ended {phase}, which scenario {scenario.name} does not ask for"
             + _reason(result)

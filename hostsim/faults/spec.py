@@ -50,10 +50,13 @@ def _format_number(value: float) -> str:
 
 
 def format_time_us(t_us: int) -> str:
-    """Whole microseconds in the largest unit that keeps them whole: 3s, 300ms, 250us."""
-    for unit in ("s", "ms"):
-        if t_us % TIME_UNITS[unit] == 0:
-            return "%d%s" % (t_us // TIME_UNITS[unit], unit)
+    """Canonical time text: seconds from 1 s on (3s, 1.5s, 2.000125s), below that whole
+    milliseconds (300ms, 0ms) or else microseconds (250us, 1500us)."""
+    if t_us >= 1_000_000:
+        whole, frac = divmod(t_us, 1_000_000)
+        return ("%d.%06d" % (whole, frac)).rstrip("0").rstrip(".") + "s"
+    if t_us % 1000 == 0:
+        return "%dms" % (t_us // 1000)
     return "%dus" % t_us
 
 

@@ -75,8 +75,9 @@ class IndependentRodPlant(ActuatorReadouts):
                 w = act.w
                 static_N = c * (p * w) + k * (act.x_min + p * act.theta - x_rest) + f0
                 act.step(static_N, h)
-                f = m * (p * (act.w - w) / h) + static_N + act.external_N
+                f = m * (p * (act.w - w) / h) + static_N
                 force[rod] = f
+                f += act.external_N
                 if abs(f) > peak[rod]:
                     peak[rod] = abs(f)
             self.now_us += step_us
@@ -84,8 +85,9 @@ class IndependentRodPlant(ActuatorReadouts):
 
     # Read-outs (truth). Sensors with resolution and noise live in the drives.
     def rod_force_N(self, rod: int) -> float:
-        """Force between rod and load (the load cell), inertial part included."""
-        return self._force[rod]
+        """Force between rod and load (the load cell), inertial part included, plus the
+        external push (which starts at once)."""
+        return self._force[rod] + self.actuators[rod].external_N
 
     def truth(self, rod: int) -> dict:
         """Extremes over the run so far; the peak force is the load cell's (with inertia)."""
