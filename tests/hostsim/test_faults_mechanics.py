@@ -126,7 +126,8 @@ def test_bus_off_silences_a_node_and_it_rejoins_after_the_recovery_bits():
     runner.run_until(T0 + 20_000)
     assert drive.sync_count == syncs  # it hears nothing either
     runner.run_until(END)
-    recovery_us = RECOVERY_BITS  # at 1 Mbit/s: 1408 us
+    recovery_us = 1408  # 128 x 11 recessive bits at 1 Mbit/s
+    assert runner.bus.bits_to_us(RECOVERY_BITS) == recovery_us
     sent = [t for t, _f, s in frames if s == port and t > T0 + 300]  # past the one on the bus
     assert sent and sent[0] >= T0 + 20_000 + recovery_us
     assert runner.bus.error_state(port) == "error-active"
@@ -286,3 +287,24 @@ def test_bus_corrupt_filter_unit():
             delivered.append((t, got[1].can_id))
     assert len(attempts) == 2 and delivered and delivered[0][1] == 0x123
     assert bus.stats.corrupted_frames == 1 and bus.tec[a] == 7  # +8, then -1 for the success
+
+
+def test_outcome_safe_time_is_after_the_last_unsafe_sample():
+    from hostsim.faults import parse_spec
+    from hostsim.faults.outcome import Outcome
+
+    outcome = Outcome(parse_spec("runaway:1@1s"))
+    truth = [{"min_length_mm": 200.0, "max_length_mm": 300.0, "peak_force_N": 10.0}] * 4
+    outcome.injected(1000, truth)
+    outcome.sample(1000, True, 0.0, 5.0)  # safe before detection: does not count
+    outcome.detect(2000, "drive 1: x", 0x8700, None)
+    for t, safe in ((2000, True), (3000, False), (4000, True), (5000, True)):
+        outcome.sample(t, safe, 0.0, 5.0)
+    assert outcome.as_dict()["t_safe_s"] == 0.004
+    outcome.sample(6000, False, 1.5, 50.0)
+    grown = [dict(truth[0], max_length_mm=334.0, peak_force_N=80.0)] + truth[1:]
+    outcome.finish(grown, 167.0, 333.0)
+    result = outcome.as_dict()
+    assert result["t_safe_s"] is None
+    assert result["max_overtravel_mm"] == 1.5  # the sample beats the grown extreme (1.0)
+    assert result["max_force_N"] == 80.0  # the plant's exact peak beats the samples

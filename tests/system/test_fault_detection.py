@@ -70,7 +70,9 @@ def test_the_fault_is_detected_in_time_and_the_plant_ends_safe(spec):
     assert 0 < (item["t_detect_s"] - T_INJECT_S) * 1e3 <= detect_ms, item
     if safe_ms is not None:
         assert item["t_safe_s"] is not None, item
-        assert item["t_detect_s"] <= item["t_safe_s"] <= T_INJECT_S + safe_ms * 1e-3, item
+        assert item["t_safe_s"] <= T_INJECT_S + safe_ms * 1e-3, item
+        # rods moving at 16 mm/s need more than 5 ms to come to rest
+        assert item["t_safe_s"] > item["t_detect_s"] + 0.005, item
     assert item["max_overtravel_mm"] == 0.0
     if item["detected_by"].startswith("controller"):  # its telemetry's, None until it has one
         assert item["stop_category"] == result["controller"].get("stop_category")
@@ -84,7 +86,8 @@ def test_an_over_force_push_shows_in_the_force_after_injection():
     ).as_dict()
     (item,) = result["injected"]
     assert item["max_force_N"] > 600.0
-    assert result["rods"][1]["peak_force_N"] >= item["max_force_N"]
+    # the peak came after the injection: the plant's own exact peak, not a 1 ms sample
+    assert result["rods"][1]["peak_force_N"] == item["max_force_N"]
 
 
 def test_a_fault_after_the_end_of_the_run_is_reported_not_injected():

@@ -5,6 +5,7 @@ without them up to its first injection."""
 from hostsim.canio import FrameLogger
 from hostsim.runner import LockstepRunner, RunConfig
 from hostsim.scenario import SCENARIOS
+from hostsim.system import RandomStreams
 
 SPECS = ("corrupt:0x182@150ms+40ms:0.3", "drop:controller@160ms+20ms:0.2", "push:1@170ms:50N")
 
@@ -27,10 +28,13 @@ def test_same_seed_and_specs_give_the_same_bytes(tmp_path):
     assert runner.bus.stats.corrupted_frames > 0
 
 
-def test_another_seed_draws_other_faults(tmp_path):
-    first, runner_a = _log(tmp_path / "a.log", 3, SPECS)
-    other, runner_b = _log(tmp_path / "b.log", 4, SPECS)
-    assert first != other
+def test_each_spec_draws_from_its_own_stream_of_the_seed():
+    runner = LockstepRunner(
+        SCENARIOS["rod-exercise"](), RunConfig(duration_s=0.1, seed=3, faults=SPECS)
+    )
+    for i, rng in enumerate(runner.faults._rngs):
+        expected = RandomStreams(3).rng("faults.%d" % i)
+        assert rng.random() == expected.random()
 
 
 def test_a_fault_run_is_the_fault_free_run_up_to_its_injection(tmp_path):
