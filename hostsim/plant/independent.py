@@ -9,7 +9,8 @@ brake) pushing an independent equivalent load (hostsim/plant/params.py, RodLoadP
 Its mass is reflected through the screw into the actuator's inertia, J_eff = J_rotor + m p^2
 (p = lead / 2 pi); the actuator sees the static part F_s = c x' + k (x - x_rest) + F0 as
 the load force (the screw's loss on the inertial part is neglected). The rod force read-out
-(the load cell) is the whole F, with x'' = p (w_new - w) / h over the sub-step.
+(the load cell) is the whole F, with x'' = p (w_new - w) / h over the sub-step, plus an
+external push on the rod if one is set (`set_external_force`, fault injection).
 hostsim/plant/coupled.py couples the rods through the wearer's trunk instead. Both
 implement hostsim.plant.protocol.Plant.
 
@@ -76,6 +77,7 @@ class IndependentRodPlant(ActuatorReadouts):
                 act.step(static_N, h)
                 f = m * (p * (act.w - w) / h) + static_N
                 force[rod] = f
+                f += act.external_N
                 if abs(f) > peak[rod]:
                     peak[rod] = abs(f)
             self.now_us += step_us
@@ -83,8 +85,9 @@ class IndependentRodPlant(ActuatorReadouts):
 
     # Read-outs (truth). Sensors with resolution and noise live in the drives.
     def rod_force_N(self, rod: int) -> float:
-        """Force between rod and load (the load cell), inertial part included."""
-        return self._force[rod]
+        """Force between rod and load (the load cell), inertial part included, plus the
+        external push (which starts at once)."""
+        return self._force[rod] + self.actuators[rod].external_N
 
     def truth(self, rod: int) -> dict:
         """Extremes over the run so far; the peak force is the load cell's (with inertia)."""
