@@ -35,6 +35,7 @@ OVER_CURRENT = 0x2310
 DC_LINK_OVER_VOLTAGE = 0x3210
 DC_LINK_UNDER_VOLTAGE = 0x3220
 ENCODER_FAULT = 0x7305
+COMMUNICATION = 0x8100  # here: NMT OPERATIONAL left while the power stage was enabled
 CAN_OVERRUN = 0x8110
 HEARTBEAT_ERROR = 0x8130
 PDO_LENGTH_ERROR = 0x8210
@@ -87,6 +88,13 @@ CODES = (
         SOURCE_DRIVE,
         _G | ERR_REG_DEVICE_PROFILE,
         "torque off at once (no speed to brake on), FAULT",
+    ),
+    (
+        COMMUNICATION,
+        "communication: NMT OPERATIONAL left while enabled",
+        SOURCE_DRIVE,
+        _COMM,
+        "abort connection option (0x6007)",
     ),
     (CAN_OVERRUN, "CAN overrun (objects lost)", SOURCE_DRIVE, _COMM, "warning only"),
     (

@@ -63,6 +63,11 @@ class DriveConfig:
 
     boot_time_us: int = 20000
     sync_timeout_cycles: int = 3
+    # while the power stage is energised, the drive runs its limit checks (rod force,
+    # position, RPDO deadline, braking to standstill) at least this often on its own clock,
+    # not only at SYNC; a multiple of the plant's sub-step (100 us) keeps the plant's
+    # integration grid, so a healthy run's CAN log does not change
+    limit_check_us: int = 1000
     standstill_rad_s: float = 2.0
     load_cell_noise_N: float = 0.5  # standard deviation of each reading
     load_cell_bias_N: float = 2.0  # standard deviation of each drive's fixed offset
@@ -122,6 +127,7 @@ class Cia402Drive:
         self.consumer_reported = False
         self.sync_pending = False
         self.sync_count = 0
+        self.last_check_us = now_us  # the last run of the limit checks (SYNC or own clock)
         self.outbox: list[Frame] = []
         self.wake_us: int | None = None
         self.pdo_length_error = False
@@ -227,12 +233,24 @@ class Cia402Drive:
             return
         if self.nmt_state is None:
             return
+        was_operational = self.nmt_state == nmt.STATE_OPERATIONAL
         if command == nmt.CMD_START:
             self.nmt_state = nmt.STATE_OPERATIONAL
         elif command == nmt.CMD_STOP:
             self.nmt_state = nmt.STATE_STOPPED
         elif command == nmt.CMD_ENTER_PRE_OPERATIONAL:
             self.nmt_state = nmt.STATE_PRE_OPERATIONAL
+        if was_operational and self.nmt_state != nmt.STATE_OPERATIONAL:
+            # no more RPDO or SYNC will reach the device: CiA 402 handles leaving
+            # OPERATIONAL through the abort connection option 0x6007, as a lost controller
+            self.pending_rpdo = None
+            self.last_sync_us = None
+            if self.stage.mode != power_stage.OFF:
+                self.plant.advance_to(now_us)
+                self.device.communication_error(emcy.COMMUNICATION)
+                self._drive_power_stage()
+                self.last_check_us = now_us
+            self.wake_us = now_us  # announce it now
 
     def next_step_us(self) -> int | None:
         return self._next_us
@@ -252,6 +270,10 @@ class Cia402Drive:
         deadline = self._sync_deadline_us()
         if deadline is not None and (t is None or deadline < t):
             t = deadline
+        if self.stage.mode != power_stage.OFF:
+            check = self.last_check_us + self.config.limit_check_us
+            if t is None or check < t:
+                t = check
         return t
 
     def _consumer_deadline_us(self) -> int | None:
@@ -288,6 +310,11 @@ class Cia402Drive:
         if self.sync_pending:
             self.sync_pending = False
             out.extend(self._on_sync(now_us))
+        elif (
+            self.stage.mode != power_stage.OFF
+            and now_us >= self.last_check_us + self.config.limit_check_us
+        ):
+            self._own_clock_check(now_us)  # no SYNC lately: the drive looks for itself
         deadline = self._consumer_deadline_us()
         if deadline is not None and now_us >= deadline:
             self.consumer_reported = True
@@ -317,14 +344,7 @@ class Cia402Drive:
         out: list[Frame] = []
         self.sync_count += 1
         device = self.device
-        deadline_us = self.rpdo_deadline_us
-        if (
-            deadline_us
-            and device.state == cia402.OPERATION_ENABLED
-            and (self.last_rpdo_us is None or now_us - self.last_rpdo_us > deadline_us)
-        ):
-            self.last_rpdo_us = now_us  # one report per lapse, not one per cycle
-            device.communication_error(emcy.RPDO_TIMEOUT)
+        self._check_rpdo_deadline(now_us)
         if self.pending_rpdo is not None:
             controlword, torque = self.pending_rpdo
             self.pending_rpdo = None
@@ -334,6 +354,7 @@ class Cia402Drive:
         if device.braking and self._at_standstill():
             device.at_standstill()
         self._drive_power_stage()
+        self.last_check_us = now_us
         out.extend(self._announce_emcy(now_us))
         every1, every2 = self.tpdo_every_n_sync
         tpdo1 = every1 and self.sync_count % every1 == 0
@@ -341,6 +362,35 @@ class Cia402Drive:
         if tpdo1 or tpdo2:
             out.extend(self._latch(now_us, position_inc, tpdo1, tpdo2))
         return out
+
+    def _own_clock_check(self, now_us: int) -> None:
+        """The SYNC-driven checks without a SYNC: nothing is latched, nothing is sent but
+        the EMCY of what they find (at the end of the step).
+
+        The plant is brought to now_us unless something else (a SYNC, the runner) has
+        advanced it since the last check: its state is then at most limit_check_us old,
+        and not splitting its sub-steps keeps a healthy run's integration, hence its CAN
+        log, what it was without these checks.
+        """
+        if self.plant.now_us <= self.last_check_us:
+            self.plant.advance_to(now_us)
+        self._check_rpdo_deadline(now_us)
+        self._check_limits(self.position_inc())
+        if self.device.braking and self._at_standstill():
+            self.device.at_standstill()
+        self._drive_power_stage()
+        self.last_check_us = now_us
+
+    def _check_rpdo_deadline(self, now_us: int) -> None:
+        deadline_us = self.rpdo_deadline_us
+        if (
+            deadline_us
+            and self.nmt_state == nmt.STATE_OPERATIONAL
+            and self.device.state == cia402.OPERATION_ENABLED
+            and (self.last_rpdo_us is None or now_us - self.last_rpdo_us > deadline_us)
+        ):
+            self.last_rpdo_us = now_us  # one report per lapse, not one per cycle
+            self.device.communication_error(emcy.RPDO_TIMEOUT)
 
     def _latch(self, now_us: int, position_inc: int, tpdo1: bool, tpdo2: bool) -> list[Frame]:
         """Latch the feedback the TPDOs due at this SYNC carry and build them from it.

@@ -151,9 +151,16 @@ def test_heartbeat_consumer_timeout_quick_stops():
 
 def test_sync_loss_is_a_communication_error():
     bench = Bench().go(S.OPERATION_ENABLED)
-    due = bench.drive.next_step_us()
-    assert due == bench.t + 3 * 2000 + 1
-    out = bench.drive.step(due)
+    t_sync = bench.t
+    # the drive wakes on its own clock between SYNCs (its limit checks, silently) and
+    # reports the SYNC loss just after 3 x 0x1006
+    while True:
+        due = bench.drive.next_step_us()
+        out = bench.drive.step(due)
+        if out:
+            break
+        assert due < t_sync + 3 * 2000 + 1
+    assert due == t_sync + 3 * 2000 + 1
     codes = [emcy.parse_emcy(f)[0] for f in out if f.can_id == ids.emcy_id(1)]
     assert codes == [emcy.SYNC_ERROR]
     assert bench.drive.cia402_state in (S.QUICK_STOP_ACTIVE, S.SWITCH_ON_DISABLED)
