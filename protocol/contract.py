@@ -21,6 +21,12 @@ from protocol import cia402
 DEVICE_TYPE_CIA402_SERVO = 0x00020192
 CST_SUPPORTED_BIT = 0x00000200
 
+# Identity 0x1018 of the emulated drive: (vendor-ID, product code). The emulation has no
+# CiA-assigned vendor-ID, so it carries 0 (unassigned); its product code reads "E5 0402",
+# an exoskeleton CiA 402 drive. The controller checks the identity it is given (sdo_setup's
+# `identity`, this one by default) and refuses any other drive.
+EMULATED_DRIVE_IDENTITY = (0x00000000, 0x00E50402)
+
 # Producer heartbeat 0x1017 of the drives, and the controller's own by default (ms)
 HEARTBEAT_PERIOD_MS = 100
 # A consumer declares a producer lost after 2.5 of its periods (CiA 301 leaves the
@@ -50,18 +56,32 @@ def _u16(value):
     return value & 0xFFFF
 
 
-def sdo_setup(controller_node_id, heartbeat_ms, cycle_us, max_torque_permille):
+def sdo_setup(
+    controller_node_id,
+    heartbeat_ms,
+    cycle_us,
+    max_torque_permille,
+    identity=EMULATED_DRIVE_IDENTITY,
+):
     """The set-up steps the controller runs on every drive, in order.
 
-    The drives' heartbeat is the controller's; they watch the controller's heartbeat with
-    `consumer_time_ms`; RPDO deadline `rpdo_deadline_ms(cycle_us)`; a lost connection
-    and a quick stop both brake along 0x6085 and then disable; the drive's own torque
-    limit is the controller's.
+    First the checks: device type (CiA 402 servo), identity 0x1018 (vendor-ID and product
+    code equal to `identity`, a (vendor_id, product_code) pair: the emulated drive's by
+    default; give another vendor's to run the controller with its drive), cyclic
+    synchronous torque supported. Then the writes: the mode; the drives' heartbeat is the
+    controller's; they watch the controller's heartbeat with `consumer_time_ms`; the
+    communication cycle 0x1006 is `cycle_us` (the drives' SYNC loss check counts in it);
+    RPDO deadline `rpdo_deadline_ms(cycle_us)`; a lost connection and a quick stop both
+    brake along 0x6085 and then disable; the drive's own torque limit is the controller's.
     """
+    vendor_id, product_code = identity
     return (
         (0x1000, 0, DEVICE_TYPE_CIA402_SERVO, 0xFFFFFFFF, 4),
+        (0x1018, 1, vendor_id, 0xFFFFFFFF, 4),
+        (0x1018, 2, product_code, 0xFFFFFFFF, 4),
         (0x6502, 0, CST_SUPPORTED_BIT, CST_SUPPORTED_BIT, 4),
         (0x6060, 0, cia402.MODE_CYCLIC_SYNC_TORQUE, 0, 1),
+        (0x1006, 0, cycle_us, 0, 4),
         (0x1017, 0, heartbeat_ms, 0, 2),
         (0x1016, 1, (controller_node_id << 16) | consumer_time_ms(heartbeat_ms), 0, 4),
         (0x1400, 5, rpdo_deadline_ms(cycle_us), 0, 2),

@@ -756,8 +756,8 @@ def _sdo_section():
         "",
         "Expedited transfers only (every object fits in 4 bytes); a segmented or block "
         "request is answered with abort 0x%08X. The controller uses SDO at boot only, one "
-        "request in flight per drive, %d ms timeout."
-        % (sdo.ABORT_COMMAND, contract.SDO_TIMEOUT_US // 1000),
+        "request in flight per drive, %d ms timeout. %s."
+        % (sdo.ABORT_COMMAND, contract.SDO_TIMEOUT_US // 1000, objects.WRITE_RULE),
         "",
         table(
             ["Byte", "Field", "Type", "Values"],

@@ -1,8 +1,8 @@
 """A node's object dictionary at run time: values from the spec, SDO access checks.
 
 Values start at the spec's defaults (protocol/objects.py) for the node id. `sdo_read` and
-`sdo_write` apply what CiA 301 asks of an SDO server (existence, access, length, range)
-and return an abort code (0 for success). The owning device adds its own knowledge through
+`sdo_write` apply what CiA 301 asks of an SDO server (existence, access, length, range and
+the entry's implemented `values`) and return an abort code (0 for success). The owning device adds its own knowledge through
 two hooks:
 
     live(index, subindex) -> value or None   a value the device computes (statusword ...)
@@ -87,6 +87,8 @@ class ObjectDictionary:
             return sdo.ABORT_VALUE_HIGH
         if value < e.minimum:
             return sdo.ABORT_VALUE_LOW
+        if e.values is not None and value not in e.values:
+            return sdo.ABORT_VALUE_RANGE
         if self.guard is not None:
             code = self.guard(index, subindex, value)
             if code:

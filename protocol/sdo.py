@@ -41,6 +41,7 @@ ABORT_NO_SUBINDEX = 0x06090011
 ABORT_VALUE_RANGE = 0x06090030
 ABORT_VALUE_HIGH = 0x06090031
 ABORT_VALUE_LOW = 0x06090032
+ABORT_MAX_BELOW_MIN = 0x06090036
 ABORT_GENERAL = 0x08000000
 ABORT_DEVICE_STATE = 0x08000022
 
@@ -59,6 +60,7 @@ ABORT_CODES = (
     (ABORT_VALUE_RANGE, "invalid value for parameter (download only)"),
     (ABORT_VALUE_HIGH, "value of parameter written too high (download only)"),
     (ABORT_VALUE_LOW, "value of parameter written too low (download only)"),
+    (ABORT_MAX_BELOW_MIN, "maximum value is less than minimum value"),
     (ABORT_GENERAL, "general error"),
     (ABORT_DEVICE_STATE, "data cannot be transferred or stored because of the device state"),
 )

@@ -31,7 +31,9 @@ encoder once for its limit check and TPDO1, then what the TPDOs due at that SYNC
 with the statusword of the state reached at that SYNC; `latched` keeps that record. Only
 what goes out is read, so the load cell draws one noise sample per TPDO1 (and per SDO
 upload of 0x2010). Host-side fault injection: `inject_fault(code, now_us)`,
-`clear_fault(code)`. Malformed or unexpected frames are counted in `rejected_frames`.
+`clear_fault(code)`. Malformed or unexpected frames are ignored and counted in
+`rejected_frames`, by reason in `rejected_by_reason` (REJECT_* below says what
+"unexpected" means for a drive that cannot know who sent a frame).
 `telemetry()` gives the drive's state for reports in one dict.
 """
 
@@ -45,11 +47,47 @@ from hostsim.drive.device_control import DeviceControl
 from hostsim.drive.power_stage import PowerStage
 from hostsim.drive.sensors import Encoder, LoadCell, TorqueSensor, VelocitySensor
 from hostsim.plant.params import RATED_TORQUE_NM, MotorParams, PowerStageParams
-from protocol import cia402, emcy, ids, nmt, od, pdo, sdo
+from protocol import cia402, emcy, ids, nmt, objects, od, pdo, sdo
 from protocol.frame import Frame
 
 COB_ID_INVALID = 0x80000000
+# CiA 301 restricted COB-IDs (NMT, node-id ranges of SYNC/EMCY's neighbours, SDO, LSS,
+# heartbeat): no PDO, SYNC or EMCY of a drive may use them
+RESTRICTED_COB_IDS = (
+    (0x000, 0x07F),
+    (0x101, 0x180),
+    (0x581, 0x5FF),
+    (0x601, 0x67F),
+    (0x6E0, 0x6FF),
+    (0x701, 0x77F),
+    (0x780, 0x7FF),
+)
+
+
+def restricted_cob_id(can_id: int) -> bool:
+    for low, high in RESTRICTED_COB_IDS:
+        if low <= can_id <= high:
+            return True
+    return False
+
 STOPPED_SDO = nmt.STATE_STOPPED
+
+# Why a frame was ignored (telemetry "rejected_by_reason"). CAN frames carry no source, so
+# "unexpected" is what this drive is addressed by (NMT, SYNC, its SDO server, its RPDO,
+# its heartbeat consumer's producer) but cannot take, and frames that carry one of this
+# drive's own transmit identifiers (another node claims them). Frames addressed to other
+# nodes, heartbeats of other producers included, are ordinary traffic on a shared bus: not
+# counted. Nothing is answered but an SDO request (with its abort code, as CiA 301 asks).
+REJECT_NOT_CLASSIC = "not_classic"  # remote, extended (29-bit) or CAN FD frame
+REJECT_NMT = "nmt"  # NMT command of the wrong length, unknown command or node id > 127
+REJECT_SYNC = "sync"  # SYNC whose length does not match 0x1019 (counter or none)
+REJECT_SDO = "sdo"  # SDO request with an unknown or unsupported command specifier or length
+REJECT_STOPPED = "sdo_while_stopped"  # SDO request in NMT STOPPED (no SDO there)
+REJECT_RPDO_LENGTH = "rpdo_length"  # RPDO of the wrong length (EMCY 0x8210 once)
+REJECT_NOT_OPERATIONAL = "rpdo_not_operational"  # RPDO outside NMT OPERATIONAL
+REJECT_HEARTBEAT = "heartbeat"  # the consumer's producer sent a malformed heartbeat
+REJECT_OWN_ID = "own_identifier"  # a frame with one of this drive's transmit COB-IDs
+REJECT_EXCEPTION = "exception"  # a frame that raised inside the drive (a bug: never crash)
 STAGE_MODE_NAMES = {
     power_stage.OFF: "off",
     power_stage.TORQUE: "torque",
@@ -93,7 +131,7 @@ class Cia402Drive:
         self.motor = motor or MotorParams()
         self.stage = PowerStage(power or PowerStageParams(), self.motor)
         plant.connect_power_stage(rod, self.stage)
-        self.rejected_frames = 0
+        self.rejected_by_reason: dict[str, int] = {}  # REJECT_* -> frames ignored
         self.emcy_sent: list[tuple[int, int]] = []
         self._power_on(0, reset_application=True)
         # 0x608F is read-only: its value (the spec's or an override) is the encoder's for
@@ -160,21 +198,28 @@ class Cia402Drive:
         try:
             relevant = self._dispatch(frame, now_us)
         except Exception:  # a malformed frame must never take the node down
-            self.rejected_frames += 1
+            self._reject(REJECT_EXCEPTION)
             relevant = True
         if relevant:
             self._update_next_step()
         return relevant
 
+    def _reject(self, reason: str) -> None:
+        self.rejected_by_reason[reason] = self.rejected_by_reason.get(reason, 0) + 1
+
+    @property
+    def rejected_frames(self) -> int:
+        return sum(self.rejected_by_reason.values())
+
     def _dispatch(self, frame: Frame, now_us: int) -> bool:
         if not frame.is_classic_standard():
-            self.rejected_frames += 1
+            self._reject(REJECT_NOT_CLASSIC)
             return False
         can_id = frame.can_id
         if can_id == ids.NMT:
             cmd = nmt.parse_command(frame)
             if cmd is None:
-                self.rejected_frames += 1
+                self._reject(REJECT_NMT)
                 return False
             if cmd[1] in (nmt.ALL_NODES, self.node_id):
                 self._nmt_command(cmd[0], now_us)
@@ -183,8 +228,8 @@ class Cia402Drive:
         if self.nmt_state is None:
             return False  # still booting: nothing but NMT is heard
         if can_id == self.sync_cob_id:
-            if len(frame.data) > 1:
-                self.rejected_frames += 1
+            if len(frame.data) != self.sync_length:  # 0x1019 says with or without counter
+                self._reject(REJECT_SYNC)
                 return False
             if self.nmt_state == nmt.STATE_OPERATIONAL:
                 self.sync_pending = True
@@ -192,16 +237,23 @@ class Cia402Drive:
                 return True
             return False
         if can_id == ids.sdo_rx_id(self.node_id):
-            if self.nmt_state != STOPPED_SDO:
-                response = sdo.serve(self.od, frame, self.node_id)
-                if response is not None:
-                    self.outbox.append(response)
-                    return True
-            return False
+            if self.nmt_state == STOPPED_SDO:
+                self._reject(REJECT_STOPPED)
+                return False
+            response = sdo.serve(self.od, frame, self.node_id)
+            if response is None:
+                return False  # the client's abort: nothing to answer
+            if (
+                response.data[0] == sdo.CS_ABORT
+                and response.data[4:8] == sdo.ABORT_COMMAND.to_bytes(4, "little")
+            ):
+                self._reject(REJECT_SDO)  # answered, and counted: no such request
+            self.outbox.append(response)
+            return True
         if can_id == self.rpdo1_cob_id:
             values = pdo.unpack_rpdo1(frame)
             if values is None:
-                self.rejected_frames += 1
+                self._reject(REJECT_RPDO_LENGTH)
                 if not self.pdo_length_error:  # announced once until reset, not per frame
                     self.pdo_length_error = True
                     self.device.pending_emcy.append(emcy.PDO_LENGTH_ERROR)
@@ -210,14 +262,18 @@ class Cia402Drive:
             elif self.nmt_state == nmt.STATE_OPERATIONAL:
                 self.pending_rpdo = values
                 self.last_rpdo_us = now_us
+            else:
+                self._reject(REJECT_NOT_OPERATIONAL)  # CiA 301: no PDO outside OPERATIONAL
             return False  # applied at the next SYNC: nothing to do now
         if self.consumer_us and can_id == ids.heartbeat_id(self.consumer_node):
             if nmt.parse_heartbeat(frame) is None:
-                self.rejected_frames += 1
+                self._reject(REJECT_HEARTBEAT)
                 return False
             self.consumer_last_us = now_us
             self.consumer_reported = False
             return True  # the consumer deadline moved
+        if can_id in self.own_tx_ids:
+            self._reject(REJECT_OWN_ID)  # another node sends with this drive's identifiers
         return False
 
     def _cob_id(self, comm_index: int) -> int:
@@ -406,15 +462,18 @@ class Cia402Drive:
             "error_code": device.error_code,
         }
         frames = []
+        cob1, cob2 = self.tpdo_cob_ids  # 0x1800:1, 0x1801:1 (valid: the transmission is due)
         if tpdo1:
             force_dN = self._force_dN()
             latched["position_inc"] = position_inc
             latched["force_dN"] = force_dN
-            frames.append(pdo.pack_tpdo1(self.node_id, statusword, position_inc, force_dN))
+            frame = pdo.pack_tpdo1(self.node_id, statusword, position_inc, force_dN)
+            frames.append(frame if frame.can_id == cob1 else Frame(cob1, frame.data))
         if tpdo2:
             velocity = latched["velocity_inc_s"] = self._velocity_inc_s()
             torque = latched["torque_permille"] = self._torque_permille()
-            frames.append(pdo.pack_tpdo2(self.node_id, velocity, torque, device.error_code))
+            frame = pdo.pack_tpdo2(self.node_id, velocity, torque, device.error_code)
+            frames.append(frame if frame.can_id == cob2 else Frame(cob2, frame.data))
         self.latched = latched
         return frames
 
@@ -424,9 +483,19 @@ class Cia402Drive:
         force_dN = abs(self.plant.rod_force_N(self.rod)) * 10
         if force_dN > force_limit_dN:
             device.fault(emcy.ROD_FORCE_LIMIT)
-        if device.state == cia402.OPERATION_ENABLED and not (
-            self.od.get(0x607D, 1) <= position_inc <= self.od.get(0x607D, 2)
-        ):
+        if device.state != cia402.OPERATION_ENABLED:
+            return
+        low_inc = self.od.get(0x607D, 1)
+        high_inc = self.od.get(0x607D, 2)
+        # braking-distance aware (protocol/objects.py, POSITION_REACTION_US): where a quick
+        # stop from the present speed would end must lie inside the limits too
+        speed_inc_s = self.plant.motor_speed_rad_s(self.rod) * self.inc_per_rev / (2 * math.pi)
+        stop_inc = (
+            position_inc
+            + speed_inc_s * abs(speed_inc_s) / (2 * self.od.get(0x6085))
+            + speed_inc_s * objects.POSITION_REACTION_US * 1e-6
+        )
+        if not (low_inc <= position_inc <= high_inc and low_inc <= stop_inc <= high_inc):
             device.fault(emcy.POSITION_LIMIT)
 
     def _announce_emcy(self, now_us: int) -> list[Frame]:
@@ -435,7 +504,10 @@ class Cia402Drive:
             register = 0
             if code != emcy.NO_ERROR:
                 register = self.device.error_register() | emcy.ERROR_REGISTER_BITS.get(code, 1)
-            frames.append(emcy.emcy_frame(self.node_id, code, register, self.device.state))
+            frame = emcy.emcy_frame(self.node_id, code, register, self.device.state)
+            if frame.can_id != self.emcy_cob_id:
+                frame = Frame(self.emcy_cob_id, frame.data)  # 0x1014 moved it
+            frames.append(frame)
             self.emcy_sent.append((now_us, code))
         if frames:
             self.od.set(0x1001, 0, self.device.error_register())
@@ -472,7 +544,16 @@ class Cia402Drive:
         """Cache what the cyclic path reads, so that it does not look it up every time."""
         get = self.od.get
         self.sync_cob_id = get(0x1005) & 0x7FF
+        self.sync_length = 1 if get(0x1019) else 0  # with or without the counter byte
+        self.emcy_cob_id = get(0x1014) & 0x7FF
         self.rpdo1_cob_id = self._cob_id(0x1400)
+        self.tpdo_cob_ids = (self._cob_id(0x1800), self._cob_id(0x1801))
+        self.own_tx_ids = (
+            *self.tpdo_cob_ids,
+            self.emcy_cob_id,
+            ids.sdo_tx_id(self.node_id),
+            ids.heartbeat_id(self.node_id),
+        )
         self.rpdo_deadline_us = get(0x1400, 5) * 1000
         consumer = get(0x1016, 1)
         self.consumer_us = (consumer & 0xFFFF) * 1000
@@ -503,15 +584,38 @@ class Cia402Drive:
             return self._torque_permille()
         if index == 0x6061:
             return self.od.get(0x6060)
+        if index == 0x6071:
+            return self.target_torque_permille  # the last one an RPDO brought
         if index == 0x2010:
             return self._force_dN()
         return None
 
     def _guard_write(self, index: int, subindex: int, value: int) -> int:
-        if 0x1400 <= index <= 0x1BFF and self.nmt_state == nmt.STATE_OPERATIONAL:
-            return sdo.ABORT_DEVICE_STATE
-        if index == 0x6040:
-            return sdo.ABORT_DEVICE_STATE  # the controlword comes by RPDO only
+        """What the spec's range cannot say (protocol/objects.py, WRITE_RULE)."""
+        if index in (0x6040, 0x6071):
+            return sdo.ABORT_DEVICE_STATE  # the controlword and the torque come by RPDO only
+        if self.nmt_state != nmt.STATE_PRE_OPERATIONAL:
+            return sdo.ABORT_DEVICE_STATE  # every parameter is set before NMT start
+        if (index, subindex) in ((0x1400, 1), (0x1800, 1), (0x1801, 1)):
+            old = self.od.get(index, 1)
+            if not value & COB_ID_INVALID and restricted_cob_id(value & 0x7FF):
+                return sdo.ABORT_VALUE_RANGE
+            if not (old | value) & COB_ID_INVALID and old != value:
+                return sdo.ABORT_VALUE_RANGE  # CiA 301: through "not valid" only
+        elif index in (0x1005, 0x1014) and restricted_cob_id(value):
+            return sdo.ABORT_VALUE_RANGE
+        elif (index, subindex) == (0x1016, 1) and value & 0xFFFF:
+            producer = value >> 16
+            if not 1 <= producer <= 127 or producer == self.node_id:
+                return sdo.ABORT_VALUE_RANGE
+        elif index == 0x607D:
+            low, high = self.od.get(0x607D, 1), self.od.get(0x607D, 2)
+            if subindex == 1:
+                low = value
+            else:
+                high = value
+            if low >= high:
+                return sdo.ABORT_MAX_BELOW_MIN
         return 0
 
     # -- sensors -------------------------------------------------------------------------
@@ -559,6 +663,7 @@ class Cia402Drive:
             "persisting_faults": sorted(device.persisting),
             "emcy_sent": list(self.emcy_sent),
             "rejected_frames": self.rejected_frames,
+            "rejected_by_reason": dict(self.rejected_by_reason),
             "sync_count": self.sync_count,
             "power_stage": STAGE_MODE_NAMES[self.stage.mode],
             "internal_limit": self.stage.limited,

@@ -486,7 +486,8 @@ def test_sdo_abort_fails_the_configuration_for_good():
     assert controller.master.config_error == (3, 0x6060, 0, sdo.ABORT_VALUE_RANGE)
     assert "drive 3" in controller.stop_reason
     assert "0x%08X" % sdo.ABORT_VALUE_RANGE in controller.stop_reason
-    assert drive.sdo_requests[-1] == expected_sdo_requests(3, SETUP)[2]  # nothing after it
+    step_6060 = [step[0] for step in SETUP].index(0x6060)
+    assert drive.sdo_requests[-1] == expected_sdo_requests(3, SETUP)[step_6060]  # nothing after
     assert_never_started(rig)
     # however it is stepped and whatever it hears
     for t in range(500_000, 600_000, 997):

@@ -5,6 +5,7 @@ import pytest
 
 from hostsim.drive.node import Cia402Drive, DriveConfig
 from hostsim.plant.independent import IndependentRodPlant
+from hostsim.plant.params import RodLoadParams, RodParams
 from protocol import cia402, emcy, ids, nmt, pdo
 from protocol.frame import Frame
 
@@ -22,8 +23,8 @@ CW = {
 class Bench:
     """One drive on a bench: RPDOs and SYNCs by hand, 2 ms apart."""
 
-    def __init__(self, **overrides):
-        self.plant = IndependentRodPlant()
+    def __init__(self, plant=None, **overrides):
+        self.plant = plant or IndependentRodPlant()
         od = {(0x605A, 0): overrides.pop("qs_option", 2)}
         od.update(overrides.pop("od", {}))
         self.drive = Cia402Drive(
@@ -182,8 +183,14 @@ def test_disabled_tpdo_is_not_sent():
 
 
 def test_quick_stop_decelerates_at_0x6085():
-    decel = 0.25  # m/s^2 at the rod
-    bench = Bench(od={(0x6085, 0): round(decel / (0.002 / 16384))}).go(S.OPERATION_ENABLED)
+    # a rod with half the trunk's equivalent mass and damping: the drive's 5.22 A can
+    # follow a 1.5 m/s^2 ramp there (with the whole trunk it brakes at about 1.2 m/s^2)
+    load = RodLoadParams(mass_kg=RodLoadParams.mass_kg / 2, damping_N_s_per_m=2000.0)
+    decel = 1.5  # m/s^2 at the rod
+    bench = Bench(
+        plant=IndependentRodPlant(RodParams(load=load)),
+        od={(0x6085, 0): round(decel / (0.002 / 16384))},
+    ).go(S.OPERATION_ENABLED)
     for _ in range(100):
         bench.cycle(0x0F, 2000)
     m_per_rad = 0.002 / (2 * np.pi)
