@@ -2,8 +2,8 @@
 
 Values start at the spec's defaults (protocol/objects.py) for the node id. `sdo_read` and
 `sdo_write` apply what CiA 301 asks of an SDO server (existence, access, length, range and
-the entry's implemented `values`) and return an abort code (0 for success). The owning device adds its own knowledge through
-two hooks:
+the entry's implemented `values`) and return an abort code (0 for success). The owning
+device adds its own knowledge through two hooks:
 
     live(index, subindex) -> value or None   a value the device computes (statusword ...)
     guard(index, subindex, value) -> abort   0 to accept a write, else the abort code

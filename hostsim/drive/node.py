@@ -65,10 +65,8 @@ RESTRICTED_COB_IDS = (
 
 
 def restricted_cob_id(can_id: int) -> bool:
-    for low, high in RESTRICTED_COB_IDS:
-        if low <= can_id <= high:
-            return True
-    return False
+    return any(low <= can_id <= high for low, high in RESTRICTED_COB_IDS)
+
 
 STOPPED_SDO = nmt.STATE_STOPPED
 
@@ -243,10 +241,9 @@ class Cia402Drive:
             response = sdo.serve(self.od, frame, self.node_id)
             if response is None:
                 return False  # the client's abort: nothing to answer
-            if (
-                response.data[0] == sdo.CS_ABORT
-                and response.data[4:8] == sdo.ABORT_COMMAND.to_bytes(4, "little")
-            ):
+            if response.data[0] == sdo.CS_ABORT and response.data[
+                4:8
+            ] == sdo.ABORT_COMMAND.to_bytes(4, "little"):
                 self._reject(REJECT_SDO)  # answered, and counted: no such request
             self.outbox.append(response)
             return True

@@ -60,7 +60,8 @@ class Bench:
         self.send(nmt.command_frame(nmt.CMD_START, NODE))
         return self
 
-    def cycle(self, controlword=None, torque=0, sync=Frame(ids.SYNC)):
+    def cycle(self, controlword=None, torque=0, sync=None):
+        sync = Frame(ids.SYNC) if sync is None else sync
         if controlword is not None:
             self.drive.receive(pdo.pack_rpdo1(NODE, controlword, torque), self.t + 1000)
         self.t += 2000
@@ -75,7 +76,8 @@ class Bench:
         assert self.drive.cia402_state == S.OPERATION_ENABLED
         return self
 
-    def emcy_codes(self, can_id=ids.emcy_id(NODE)):
+    def emcy_codes(self, can_id=None):
+        can_id = ids.emcy_id(NODE) if can_id is None else can_id
         return [emcy.parse_emcy(f)[0] for f in self.frames if f.can_id == can_id]
 
 
@@ -207,7 +209,8 @@ def test_quick_stop_deceleration_0x6085_is_the_brake_ramp():
 
 
 @pytest.mark.parametrize(
-    "option, end_state", [(0, S.SWITCH_ON_DISABLED), (2, S.SWITCH_ON_DISABLED), (6, S.QUICK_STOP_ACTIVE)]
+    "option, end_state",
+    [(0, S.SWITCH_ON_DISABLED), (2, S.SWITCH_ON_DISABLED), (6, S.QUICK_STOP_ACTIVE)],
 )
 def test_quick_stop_option_0x605A(option, end_state):
     bench = Bench()
@@ -260,7 +263,7 @@ def test_producer_heartbeat_0x1017():
     while bench.t < t0 + 100_000:
         bench.t = bench.drive.next_step_us()
         beats += [bench.t for f in bench.drive.step(bench.t) if f.can_id == ids.heartbeat_id(1)]
-    assert [b - a for a, b in zip(beats, beats[1:])] == [20_000] * (len(beats) - 1)
+    assert [b - a for a, b in zip(beats, beats[1:], strict=False)] == [20_000] * (len(beats) - 1)
     assert len(beats) >= 4
 
 

@@ -210,4 +210,4 @@ def test_a_rod_at_full_speed_stops_inside_the_limits(load, torque):
     low_mm = units.inc_to_rod_length_um(objects.POSITION_LIMIT_MIN_INC) / 1000
     high_mm = units.inc_to_rod_length_um(objects.POSITION_LIMIT_MAX_INC) / 1000
     assert low_mm < truth["min_length_mm"] and truth["max_length_mm"] < high_mm
-    assert units.ROD_MIN_LENGTH_UM / 1000 < low_mm and high_mm < units.ROD_MAX_LENGTH_UM / 1000
+    assert low_mm > units.ROD_MIN_LENGTH_UM / 1000 and high_mm < units.ROD_MAX_LENGTH_UM / 1000
