@@ -13,7 +13,8 @@ connection option 0x6007 are not faults unless the option says so (1).
 
 Option codes (read from the object dictionary at the moment they apply):
 0x605A quick stop: 0 disable drive, 1-4 brake then SWITCH ON DISABLED, 5-8 brake and stay;
-0x605E fault reaction: 0 torque off at once, 1-2 brake, then FAULT.
+0x605E fault reaction: 0 torque off at once, 1-2 brake, then FAULT. The spec accepts only
+0, 2, 6 and 0, 2 (protocol/objects.py): braking is always along 0x6085.
 Some faults never brake (no trustworthy speed or no power): IMMEDIATE_OFF_CODES.
 """
 

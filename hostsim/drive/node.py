@@ -9,20 +9,29 @@ Communication (CiA 301):
 - boot: silent for `boot_time_us`, then the boot-up message and PRE-OPERATIONAL; NMT
   start / stop / pre-operational / reset node / reset communication, to this node or all;
 - SDO server (expedited) in PRE-OPERATIONAL and OPERATIONAL: every object of the spec,
-  with CiA 301 abort codes; PDO parameters refuse changes while OPERATIONAL;
+  with CiA 301 abort codes; writes in PRE-OPERATIONAL only and within the spec's range
+  (protocol/objects.py WRITE_RULE; `_guard_write` adds what a range cannot say: COB-ID
+  rules, the heartbeat producer's node, 0x607D min below max); every accepted write is
+  applied (COB-IDs of SYNC, EMCY, RPDO and TPDOs, 0x1019's SYNC length, timings, limits);
 - heartbeat producer every 0x1017 ms; heartbeat consumer (0x1016): once the controller's
   first heartbeat has arrived, silence longer than the configured time is an error;
 - SYNC (0x1005 COB-ID, with or without counter): TPDOs go out on the n-th SYNC of their
   transmission type (0x1800/0x1801 sub 2: 1..240) unless disabled (COB-ID bit 31);
   RPDO1 is synchronous: buffered, applied at the next SYNC; RPDO deadline (0x1400 sub 5)
   and SYNC loss (no SYNC for `sync_timeout_cycles` x 0x1006) are communication errors
-  handled by the abort connection option 0x6007;
+  handled by the abort connection option 0x6007, and so is leaving NMT OPERATIONAL (stop,
+  enter pre-operational) while the power stage is energised (EMCY 0x8100): no RPDO or
+  SYNC can reach the device any more (CiA 402). NMT reset node / communication reboots
+  the node, bridge off at once;
 - EMCY on every error with its CiA code and error register, EMCY 0x0000 once reset.
 
 Drive (CiA 402): cyclic synchronous torque (0x6060 = 10): target torque (per mille of
 0x6076) limited by 0x6072, a current reference limited by 0x6073, the 48 V bus limit with
 back-EMF; the drive's own limits fault it: rod force beyond 0x2011, position outside
-0x607D.
+0x607D or a quick stop from the present speed that would end outside it (protocol/objects.py
+derives the margin). These checks, the RPDO deadline and braking to standstill run at each
+SYNC and, while the power stage is energised, on the drive's own clock at least every
+`limit_check_us`: a drive without SYNC still stops (the wake-ups send nothing but EMCY).
 
 Sensors (hostsim/drive/sensors.py, owned by the drive and kept across NMT resets): encoder,
 velocity, torque and load cell (with its bias and noise from the drive's rng, the load

@@ -66,6 +66,18 @@ class DriveMachine(RuleBasedStateMachine):
             self.drive.receive(Frame(ids.SYNC), self.t)
             self._step(self.t)
 
+    @rule(ms=st.integers(1, 30))
+    def silence(self, ms):
+        """No frame for a while: the drive's own timers run (limit checks, deadlines)."""
+        end = self.t + ms * 1000
+        while True:
+            due = self.drive.next_step_us()
+            if due is None or due > end:
+                break
+            self.t = max(self.t, due)
+            self._step(self.t)
+        self.t = end
+
     @rule(code=FAULTS)
     def inject(self, code):
         self.drive.inject_fault(code, self.t)
