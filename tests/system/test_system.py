@@ -100,6 +100,7 @@ def test_a_drive_that_falls_silent_is_stopped_within_the_stale_limit(running_run
     drive = runner.drives[2]
     silent_from = runner.now_us
     drive.step = lambda now_us: []  # drive 3 answers nothing from now on (frozen firmware)
+    drive.next_step_us = lambda: None  # and its timers (its own limit checks) never fire
     runner.run_until(silent_from + 20_000)
     assert ctrl.telemetry()["phase"] == "STOPPED"
     assert ctrl.supervisor.stop_code == STOP_LOST_FEEDBACK and ctrl.supervisor.stop_rod == 2
