@@ -5,6 +5,7 @@ import pytest
 
 from hostsim.drive.node import Cia402Drive, DriveConfig
 from hostsim.plant.independent import IndependentRodPlant
+from hostsim.plant.params import RodLoadParams, RodParams
 from protocol import cia402, emcy, ids, nmt, pdo
 from protocol.frame import Frame
 
@@ -22,8 +23,8 @@ CW = {
 class Bench:
     """One drive on a bench: RPDOs and SYNCs by hand, 2 ms apart."""
 
-    def __init__(self, **overrides):
-        self.plant = IndependentRodPlant()
+    def __init__(self, plant=None, **overrides):
+        self.plant = plant or IndependentRodPlant()
         od = {(0x605A, 0): overrides.pop("qs_option", 2)}
         od.update(overrides.pop("od", {}))
         self.drive = Cia402Drive(
@@ -151,9 +152,16 @@ def test_heartbeat_consumer_timeout_quick_stops():
 
 def test_sync_loss_is_a_communication_error():
     bench = Bench().go(S.OPERATION_ENABLED)
-    due = bench.drive.next_step_us()
-    assert due == bench.t + 3 * 2000 + 1
-    out = bench.drive.step(due)
+    t_sync = bench.t
+    # the drive wakes on its own clock between SYNCs (its limit checks, silently) and
+    # reports the SYNC loss just after 3 x 0x1006
+    while True:
+        due = bench.drive.next_step_us()
+        out = bench.drive.step(due)
+        if out:
+            break
+        assert due < t_sync + 3 * 2000 + 1
+    assert due == t_sync + 3 * 2000 + 1
     codes = [emcy.parse_emcy(f)[0] for f in out if f.can_id == ids.emcy_id(1)]
     assert codes == [emcy.SYNC_ERROR]
     assert bench.drive.cia402_state in (S.QUICK_STOP_ACTIVE, S.SWITCH_ON_DISABLED)
@@ -175,8 +183,14 @@ def test_disabled_tpdo_is_not_sent():
 
 
 def test_quick_stop_decelerates_at_0x6085():
-    decel = 0.25  # m/s^2 at the rod
-    bench = Bench(od={(0x6085, 0): round(decel / (0.002 / 16384))}).go(S.OPERATION_ENABLED)
+    # a rod with half the trunk's equivalent mass and damping: the drive's 5.22 A can
+    # follow a 1.5 m/s^2 ramp there (with the whole trunk it brakes at about 1.2 m/s^2)
+    load = RodLoadParams(mass_kg=RodLoadParams.mass_kg / 2, damping_N_s_per_m=2000.0)
+    decel = 1.5  # m/s^2 at the rod
+    bench = Bench(
+        plant=IndependentRodPlant(RodParams(load=load)),
+        od={(0x6085, 0): round(decel / (0.002 / 16384))},
+    ).go(S.OPERATION_ENABLED)
     for _ in range(100):
         bench.cycle(0x0F, 2000)
     m_per_rad = 0.002 / (2 * np.pi)
