@@ -6,26 +6,53 @@ and whether that TPDO1 belongs to the current cycle. Real-time work (SYNC, PDOs)
 asynchronous NMT work are kept apart: `on_frame` only records, the controller's cycle
 decides.
 
-Boot sequence: wait for the boot-up (or any heartbeat) of every drive; configure each
-drive by expedited SDO (one request in flight per drive, `SDO_TIMEOUT_US` each): check
-the device type and the supported modes, write the mode of operation (10, cyclic
-synchronous torque), heartbeat producer and consumer, RPDO deadline, abort connection and
-quick stop options and the torque limit; then NMT start (all nodes). An abort, a wrong
-value or a timeout fails the configuration: no NMT start, no SYNC.
+Boot sequence: wait for the boot-up message (a heartbeat carrying state 0) of every drive;
+an ordinary heartbeat does not count, so that heartbeats forged before boot cannot start
+the configuration. Configure each drive by expedited SDO (one request in flight per drive,
+`SDO_TIMEOUT_US` each): check the device type and the supported modes, write the mode of
+operation (10, cyclic synchronous torque), heartbeat producer and consumer, RPDO deadline,
+abort connection and quick stop options and the torque limit; then NMT start (all nodes).
+An abort, a wrong value or a timeout fails the configuration: no NMT start, no SYNC.
+`restart()` forgets every drive for a new boot (the controller sends NMT reset node).
+
+Frames the master does not expect are ignored and counted per reason (`ignored_frames`),
+never acted on: anything from a node that is not one of the drives, an SDO response while
+no request to that node is outstanding or that does not answer the outstanding request
+(its index, subindex and kind; an abort counts only for the outstanding object), and
+frames that only this master sends (NMT commands, SYNC, RPDO1, SDO requests to the drives,
+its own EMCY or heartbeat id), which on the bus mean another master. Malformed frames are
+`rejected_frames`. A CAN frame carries no sender, so a forged frame with a drive's id and the
+right content cannot be told apart; what is ignored here is what no honest drive sends.
+
+A drive drops out when, after the NMT start, it sends a boot-up (it was reset or lost
+power) or, having reported OPERATIONAL since the start, a heartbeat with another state:
+`lost_drive()` names it for the controller.
 
 Enable sequence, per drive, one controlword per cycle from the state in its statusword:
 SWITCH ON DISABLED -> shutdown (0x06); READY TO SWITCH ON or SWITCHED ON -> enable
 operation (0x0F, which CiA 402 takes as switch on + enable); OPERATION ENABLED -> 0x0F.
 A drive in FAULT is not reset here: fault reset is an explicit decision.
 
-Units: times in integer microseconds.
+Units: times are stamps of the firmware's wrapping 32-bit microsecond timebase
+(firmware/timebase.py), compared only through ticks_diff.
 """
 
+from firmware.timebase import ticks_add, ticks_diff
 from protocol import cia402, ids, nmt, pdo, sdo
 from protocol.contract import SDO_TIMEOUT_US
 from protocol.frame import Frame
 
 N = ids.N_RODS
+
+# why a frame was ignored (index into CanopenMaster.ignored_frames)
+IGNORED_UNKNOWN_NODE = 0  # EMCY, TPDO, SDO response or heartbeat of a node that is no drive
+IGNORED_SDO_UNEXPECTED = 1  # SDO response while no request to that drive is outstanding
+IGNORED_SDO_MISMATCH = 2  # SDO response to another object or of another kind
+IGNORED_FOREIGN_MASTER = 3  # a frame only this master sends: NMT, SYNC, RPDO1, SDO request
+IGNORED_REASONS = ("unknown node", "unexpected SDO", "mismatched SDO", "foreign master")
+
+# names of the objects a set-up step may check, for the operator's text
+OBJECT_NAMES = {0x1000: "device type", 0x1018: "identity", 0x6502: "supported drive modes"}
 
 
 def check_sdo_setup(steps):
@@ -40,17 +67,24 @@ class DriveLink:
     """What the master knows of one drive."""
 
     def __init__(self):
-        self.booted = False
-        self.nmt_state = -1
+        self.booted = False  # its boot-up came (since the last restart)
+        self.nmt_state = -1  # from its last heartbeat, -1: none yet
+        self.operational_seen = False  # it reported OPERATIONAL since the NMT start
+        self.dropped = False  # it sent a boot-up after the NMT start
         self.statusword = 0
         self.state = cia402.UNKNOWN
         self.position_inc = 0
         self.force_dN = 0
         self.tpdo1_cycle = -1
-        self.last_heard_us = -1
-        self.heartbeat_us = -1  # arrival of the last heartbeat (or boot-up)
+        self.last_heard_us = 0
+        self.heartbeat_us = 0  # arrival of the last heartbeat (or boot-up)
+        self.heartbeat_count = 0  # heartbeats so far, modulo 2^30 (a new one changes it)
         self.sdo_step = 0
-        self.sdo_sent_us = -1  # -1: no request in flight
+        self.sdo_pending = False  # a request is in flight
+        self.sdo_sent_us = 0
+        self.sdo_index = 0  # the outstanding request: object, subindex and kind
+        self.sdo_subindex = 0
+        self.sdo_upload = False
         self.sdo_response = None
 
 
@@ -60,26 +94,56 @@ class CanopenMaster:
             raise ValueError("SYNC counter overflow must be 0 (no counter) or 2..240")
         check_sdo_setup(sdo_setup)
         self.node_id = node_id
-        self.drives = [DriveLink() for _ in range(N)]
         self.sdo_setup = sdo_setup
         self.sync_counter_overflow = sync_counter_overflow
-        self.sync_counter = 0
         self.cycle = -1
-        self.started = False
         self.rejected_frames = 0
+        self.ignored_frames = [0] * len(IGNORED_REASONS)
         self.emcy_log = []  # (now_us, node_id, error_code), bounded
         self.emcy_log_max = 32
         self.emcy_count = 0
+        self.restart()
+
+    def restart(self):
+        """Forget every drive and the configuration, for a new boot (the counters stay)."""
+        self.drives = [DriveLink() for _ in range(N)]
+        self.sync_counter = 0
+        self.started = False
         self.config_error = None  # (node_id, index, subindex, abort code or 0) once failed
+        self.config_got = None  # the value a failed check read (None: none read)
+
+    def ignored_total(self):
+        total = 0
+        for count in self.ignored_frames:
+            total += count
+        return total
+
+    def _ignore(self, reason):
+        self.ignored_frames[reason] += 1
+        return -1
 
     def on_frame(self, frame, now_us):
         """Record a received frame; returns the rod index whose TPDO1 it was, else -1."""
         if not frame.is_classic_standard():
             self.rejected_frames += 1
             return -1
-        function, node = ids.split_cob_id(frame.can_id)
+        can_id = frame.can_id
+        function, node = ids.split_cob_id(can_id)
+        if can_id == ids.NMT or can_id == ids.SYNC or node == self.node_id:
+            return self._ignore(IGNORED_FOREIGN_MASTER)
         rod = ids.drive_index(node)
+        if function == ids.RPDO1_BASE or function == ids.SDO_RX_BASE:
+            # frames to the drives that only this master sends (any node id)
+            return self._ignore(IGNORED_FOREIGN_MASTER)
         if rod < 0:
+            if (
+                function == ids.EMCY_BASE
+                or function == ids.TPDO1_BASE
+                or function == ids.TPDO2_BASE
+                or function == ids.SDO_TX_BASE
+                or function == ids.HEARTBEAT_BASE
+            ):
+                return self._ignore(IGNORED_UNKNOWN_NODE)
             return -1
         link = self.drives[rod]
         if function == ids.TPDO1_BASE:
@@ -97,12 +161,18 @@ class CanopenMaster:
             if state is None:
                 self.rejected_frames += 1
                 return -1
-            link.booted = True
+            if state == nmt.STATE_BOOTUP:
+                link.booted = True
+                if self.started:
+                    link.dropped = True
+            elif state == nmt.STATE_OPERATIONAL and self.started:
+                link.operational_seen = True
             link.nmt_state = state
             link.last_heard_us = now_us
             link.heartbeat_us = now_us
+            link.heartbeat_count = (link.heartbeat_count + 1) & 0x3FFFFFFF
             return -1
-        if function == ids.EMCY_BASE and frame.can_id != ids.SYNC:
+        if function == ids.EMCY_BASE:
             if len(frame.data) != 8:
                 self.rejected_frames += 1
                 return -1
@@ -113,10 +183,31 @@ class CanopenMaster:
             return -1
         if function == ids.SDO_TX_BASE:
             response = sdo.parse_response(frame)
-            if response is None or link.sdo_sent_us < 0:
+            if response is None:
                 self.rejected_frames += 1
                 return -1
+            if not link.sdo_pending or link.sdo_response is not None:
+                return self._ignore(IGNORED_SDO_UNEXPECTED)
+            kind, index, subindex, _payload = response
+            if index != link.sdo_index or subindex != link.sdo_subindex:
+                return self._ignore(IGNORED_SDO_MISMATCH)
+            expected = sdo.RESPONSE_UPLOAD if link.sdo_upload else sdo.RESPONSE_DOWNLOAD
+            if kind != expected and kind != sdo.RESPONSE_ABORT:
+                return self._ignore(IGNORED_SDO_MISMATCH)
             link.sdo_response = response
+        return -1
+
+    def lost_drive(self):
+        """The first drive that dropped out since the NMT start (a boot-up, or a state
+        other than OPERATIONAL after it had reported OPERATIONAL), else -1."""
+        if not self.started:
+            return -1
+        for rod in range(N):
+            link = self.drives[rod]
+            if link.dropped:
+                return rod
+            if link.operational_seen and link.nmt_state != nmt.STATE_OPERATIONAL:
+                return rod
         return -1
 
     # -- SDO configuration ---------------------------------------------------------------
@@ -136,14 +227,14 @@ class CanopenMaster:
                 continue
             node_id = rod + 1
             index, subindex, value, mask, size = steps[link.sdo_step]
-            if link.sdo_sent_us >= 0:
+            if link.sdo_pending:
                 response = link.sdo_response
                 if response is None:
-                    if now_us - link.sdo_sent_us >= SDO_TIMEOUT_US:
+                    if ticks_diff(now_us, link.sdo_sent_us) >= SDO_TIMEOUT_US:
                         self.config_error = (node_id, index, subindex, sdo.ABORT_TIMEOUT)
                     continue
                 link.sdo_response = None
-                link.sdo_sent_us = -1
+                link.sdo_pending = False
                 if not self._accept(node_id, response, index, subindex, value, mask):
                     continue
                 link.sdo_step += 1
@@ -156,37 +247,61 @@ class CanopenMaster:
                 out.append(
                     sdo.download_request(node_id, index, subindex, value.to_bytes(size, "little"))
                 )
+            link.sdo_pending = True
             link.sdo_sent_us = now_us
+            link.sdo_index = index
+            link.sdo_subindex = subindex
+            link.sdo_upload = mask != 0
         return out
 
     def _accept(self, node_id, response, index, subindex, value, mask):
-        kind, r_index, r_sub, payload = response
+        """A response that answers the outstanding request (on_frame matched it)."""
+        kind, _index, _subindex, payload = response
         if kind == sdo.RESPONSE_ABORT:
             self.config_error = (node_id, index, subindex, payload)
             return False
-        if r_index != index or r_sub != subindex:
-            self.config_error = (node_id, index, subindex, sdo.ABORT_GENERAL)
-            return False
         if mask:
-            if kind != sdo.RESPONSE_UPLOAD or not payload:
-                got = None
-            else:
-                got = int.from_bytes(bytes(payload), "little")
+            got = int.from_bytes(bytes(payload), "little") if payload else None
             if got is None or got & mask != value:
+                self.config_got = got
                 self.config_error = (node_id, index, subindex, 0)
                 return False
-        elif kind != sdo.RESPONSE_DOWNLOAD:
-            self.config_error = (node_id, index, subindex, sdo.ABORT_GENERAL)
-            return False
         return True
 
+    def config_error_text(self):
+        """The operator's text for the failed configuration (config_error set)."""
+        node, index, subindex, code = self.config_error
+        if code:
+            return "SDO set-up of drive %d failed at 0x%04X:%d (abort 0x%08X)" % (
+                node,
+                index,
+                subindex,
+                code,
+            )
+        value = 0
+        mask = 0
+        for i, s, v, m, _size in self.sdo_setup:
+            if i == index and s == subindex and m:
+                value = v
+                mask = m
+                break
+        what = "drive %d %s 0x%04X:%d" % (node, OBJECT_NAMES.get(index, "object"), index, subindex)
+        if self.config_got is None:
+            text = "%s gave no value" % what
+        else:
+            text = "%s is 0x%08X" % (what, self.config_got)
+        text += ", expected 0x%08X" % value
+        if mask != 0xFFFFFFFF:
+            text += " under mask 0x%08X" % mask
+        return text
+
     def sdo_deadline_us(self):
-        """Earliest SDO timeout still pending, or -1."""
-        t = -1
+        """Stamp of the earliest SDO timeout still pending, or None."""
+        t = None
         for link in self.drives:
-            if link.sdo_sent_us >= 0:
-                due = link.sdo_sent_us + SDO_TIMEOUT_US
-                if t < 0 or due < t:
+            if link.sdo_pending:
+                due = ticks_add(link.sdo_sent_us, SDO_TIMEOUT_US)
+                if t is None or ticks_diff(due, t) < 0:
                     t = due
         return t
 
@@ -201,8 +316,12 @@ class CanopenMaster:
         self.started = True
         return nmt.command_frame(nmt.CMD_START, nmt.ALL_NODES)
 
+    def reset_frame(self):
+        """NMT reset node of all nodes: every drive boots again (see restart())."""
+        return nmt.command_frame(nmt.CMD_RESET_NODE, nmt.ALL_NODES)
+
     def sync_frame(self):
-        self.cycle += 1
+        self.cycle = (self.cycle + 1) & 0x3FFFFFFF  # a cycle number, wrapping in int32
         if not self.sync_counter_overflow:
             return Frame(ids.SYNC, b"")
         self.sync_counter += 1

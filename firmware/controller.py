@@ -49,6 +49,7 @@ from firmware.supervisor import (
     Supervisor,
     SupervisorConfig,
 )
+from firmware.timebase import ticks_add, ticks_diff, ticks_us
 from protocol import cia402, contract, emcy, ids, nmt, pdo, units
 
 PHASE_BOOT = 0
@@ -61,12 +62,24 @@ PHASE_FAILED = 6
 PHASE_NAMES = ("BOOT", "ENABLE", "RUN", "STOPPED", "CONFIGURE", "RESET", "FAILED")
 
 N = ids.N_RODS
+MIN_CYCLE_US = 200  # the drives' RPDO deadline (5 cycles) is set in whole ms: at least 1
+MAX_CYCLE_US = 1000000
+# 0x1017 is 16 bits, and so is the consumer time (2.5 periods) in 0x1016
+MAX_HEARTBEAT_MS = 0xFFFF * contract.CONSUMER_SLACK_DEN // contract.CONSUMER_SLACK_NUM
 
 
 class ControllerConfig:
     """tracker: a tracker configuration with `new()` and `torque_limit_permille` (e.g.
     firmware.rod_control.RodPdConfig); reference: a reference description with `new()`;
-    supervisor: a SupervisorConfig (default: the tracker's torque limit)."""
+    supervisor: a SupervisorConfig (default: the tracker's torque limit and the heartbeat
+    consumer time of `heartbeat_period_ms`).
+
+    cycle_us: 200 us .. 1 s (the drives' RPDO deadline, 5 cycles, is set in whole ms);
+    deadline_us: inside the cycle; heartbeat_period_ms: the controller's and the drives'
+    heartbeat producer time, 1..26214 ms (its 2.5-fold consumer time fits 16 bits), or 0:
+    no heartbeat produced or watched (CiA 301); sync_late_limit_us: a SYNC slot is still
+    served when the step comes at most this late (default a third of the deadline, so the
+    TPDO1s keep two thirds of it), else it is skipped; node_id 1..127, not a drive's."""
 
     def __init__(
         self,
@@ -79,19 +92,38 @@ class ControllerConfig:
         sdo_setup=None,
         sync_counter_overflow=0,
         supervisor=None,
+        sync_late_limit_us=None,
     ):
-        if not 0 < deadline_us < cycle_us:
-            raise ValueError("deadline_us must lie inside the cycle")
+        if heartbeat_period_ms is None:
+            heartbeat_period_ms = contract.HEARTBEAT_PERIOD_MS
+        if sync_late_limit_us is None:
+            sync_late_limit_us = deadline_us // 3
+        _check_int("cycle_us", cycle_us, MIN_CYCLE_US, MAX_CYCLE_US)
+        _check_int("deadline_us", deadline_us, 1, cycle_us - 1)
+        _check_int("heartbeat_period_ms", heartbeat_period_ms, 0, MAX_HEARTBEAT_MS)
+        _check_int("node_id", node_id, 1, 127)
+        if ids.drive_index(node_id) >= 0:
+            raise ValueError("node_id %d is a drive's" % node_id)
+        _check_int("sync_late_limit_us", sync_late_limit_us, 0, deadline_us - 1)
+        if sync_counter_overflow == 1 or not 0 <= sync_counter_overflow <= 240:
+            raise ValueError("sync_counter_overflow must be 0 (no counter) or 2..240")
         self.tracker = tracker
+        consumer_us = contract.consumer_time_ms(heartbeat_period_ms) * 1000
         if supervisor is None:
-            supervisor = SupervisorConfig(tracker.torque_limit_permille)
+            supervisor = SupervisorConfig(
+                tracker.torque_limit_permille, heartbeat_timeout_us=consumer_us
+            )
+        elif heartbeat_period_ms == 0 and supervisor.heartbeat_timeout_us:
+            raise ValueError(
+                "heartbeat_period_ms=0 produces no heartbeats: the supervisor's "
+                "heartbeat_timeout_us must be 0"
+            )
         self.supervisor = supervisor
         self.reference = reference  # a reference description with new() -> stateful source
         self.cycle_us = cycle_us
         self.deadline_us = deadline_us
-        if heartbeat_period_ms is None:
-            heartbeat_period_ms = contract.HEARTBEAT_PERIOD_MS
         self.heartbeat_period_ms = heartbeat_period_ms
+        self.sync_late_limit_us = sync_late_limit_us
         self.node_id = node_id
         self.sync_counter_overflow = sync_counter_overflow
         if sdo_setup is None:
@@ -99,6 +131,11 @@ class ControllerConfig:
                 node_id, heartbeat_period_ms, cycle_us, supervisor.torque_limit_permille
             )
         self.sdo_setup = sdo_setup
+
+
+def _check_int(name, value, lo, hi):
+    if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
+        raise ValueError("%s must be an integer in %d..%d, not %r" % (name, lo, hi, value))
 
 
 class ControllerNode:
@@ -113,14 +150,20 @@ class ControllerNode:
         self.supervisor = Supervisor(config.supervisor)
         self.reference = config.reference.new()
         self.phase = PHASE_BOOT
-        self.next_sync_us = -1
-        self.cycle_start_us = -1
+        # time: stamps of the wrapping 32-bit timebase (firmware/timebase.py); SYNC slots
+        # lie on the grid sync_origin_us + k x cycle_us, fixed at the NMT start
+        self.heartbeat_period_us = config.heartbeat_period_ms * 1000  # 0: no heartbeat
+        self.next_sync_us = 0
+        self.cycle_start_us = 0
         self.control_pending = False
-        self.heartbeat_due_us = -1
+        self.heartbeat_due_us = 0
+        self._now_us = 0  # the stamp of the last step or reception
+        self._host_now_us = 0  # the host's time then (the node interface speaks host time)
+        self._restart_pending = False  # NMT reset node to send at the next step
         # the last completed cycle and the counters, for telemetry()
         self.cycles_run = 0
         self.stale_rods = 0
-        self.overruns = 0
+        self.overruns = 0  # SYNC slots whose control did not run (skipped or left pending)
         self.overruns_in_row = 0  # skipped cycles since the last control ran
         self.ref_um = self.refs.ref_um  # the same list as reference_rods_um()
         self.torque_permille = [0] * N
@@ -130,14 +173,26 @@ class ControllerNode:
         self.rejected_frames = 0
         self.reset_requested = False
         self.resets = 0
+        self.restarts = 0  # boots again after an operator reset in FAILED
         self.observer = None  # callable(node) after every completed cycle (host probes)
         self._emcy_out = -1  # EMCY code to send with this cycle's RPDOs, -1: none
 
     # -- node interface ----------------------------------------------------------------
+    def _clock(self, now_us):
+        """The timer's stamp at host time now_us; remembers both for next_step_us()."""
+        self._host_now_us = now_us
+        now = ticks_us(now_us)
+        self._now_us = now
+        return now
+
+    def _host_time(self, stamp_us):
+        """Host time of a stamp near the last one seen (within 35.8 min)."""
+        return self._host_now_us + ticks_diff(stamp_us, self._now_us)
+
     def receive(self, frame, now_us):
         """Record a delivered frame; True: step(now_us) may have work (e.g. all TPDO1 in)."""
         try:
-            self.master.on_frame(frame, now_us)
+            self.master.on_frame(frame, self._clock(now_us))
         except Exception:  # never let a frame take the controller down
             self.rejected_frames += 1
         return True
@@ -147,58 +202,112 @@ class ControllerNode:
         in any other phase, so that a reset pressed early cannot clear a later stop."""
         if self.phase == PHASE_STOPPED:
             self.reset_requested = True
+        if self.phase == PHASE_FAILED:
+            self._restart_configuration()
 
     def next_step_us(self):
+        if self._restart_pending:
+            return self._host_now_us
         if self.phase == PHASE_BOOT or self.phase == PHASE_FAILED:
             return None
         if self.phase == PHASE_CONFIGURE:
             due = self.master.sdo_deadline_us()
-            return due if due >= 0 else None
+            return None if due is None else self._host_time(due)
         t = self.next_sync_us
         if self.control_pending:
-            deadline = self.cycle_start_us + self.config.deadline_us
-            if deadline < t:
+            deadline = ticks_add(self.cycle_start_us, self.config.deadline_us)
+            if ticks_diff(deadline, t) < 0:
                 t = deadline
-        if self.heartbeat_due_us < t:
+        if self.heartbeat_period_us and ticks_diff(self.heartbeat_due_us, t) < 0:
             t = self.heartbeat_due_us
-        return t
+        return self._host_time(t)
 
     def step(self, now_us):
+        now = self._clock(now_us)
         out = []
+        if self._restart_pending:
+            self._restart_pending = False
+            out.append(self.master.reset_frame())
+            return out
         if self.phase == PHASE_BOOT:
             if not self.master.all_booted():
                 return out
             self.phase = PHASE_CONFIGURE
         if self.phase == PHASE_CONFIGURE:
-            out.extend(self.master.configure(now_us))
+            out.extend(self.master.configure(now))
             if self.master.config_error is not None:
                 self._fail_configuration()
             elif self.master.configured():
                 out.append(self.master.start_frame())
-                out.append(nmt.heartbeat_frame(self.node_id, nmt.STATE_OPERATIONAL))
                 self.phase = PHASE_ENABLE
-                self.next_sync_us = now_us + self.config.cycle_us
-                self.heartbeat_due_us = now_us + self.config.heartbeat_period_ms * 1000
+                self.next_sync_us = ticks_add(now, self.config.cycle_us)
+                if self.heartbeat_period_us:
+                    out.append(nmt.heartbeat_frame(self.node_id, nmt.STATE_OPERATIONAL))
+                    self.heartbeat_due_us = ticks_add(now, self.heartbeat_period_us)
             return out
         if self.phase == PHASE_FAILED:
             return out
-        if now_us >= self.next_sync_us:
-            if self.control_pending:
-                self.overruns += 1
-                self.overruns_in_row += 1
-            out.append(self.master.sync_frame())
-            self.cycle_start_us = self.next_sync_us
-            self.next_sync_us += self.config.cycle_us
-            self.control_pending = True
+        if self.phase == PHASE_ENABLE or self.phase == PHASE_RUN:
+            self._watch_drives()
+        late_us = ticks_diff(now, self.next_sync_us)
+        if late_us >= 0:
+            self._sync_slot(late_us, out)
         if self.control_pending and (
-            self.master.all_tpdo1_in() or now_us >= self.cycle_start_us + self.config.deadline_us
+            self.master.all_tpdo1_in()
+            or ticks_diff(now, self.cycle_start_us) >= self.config.deadline_us
         ):
             self.control_pending = False
             out.extend(self._control())
-        if now_us >= self.heartbeat_due_us:
-            out.append(nmt.heartbeat_frame(self.node_id, nmt.STATE_OPERATIONAL))
-            self.heartbeat_due_us += self.config.heartbeat_period_ms * 1000
+        period_us = self.heartbeat_period_us
+        if period_us:
+            late_us = ticks_diff(now, self.heartbeat_due_us)
+            if late_us >= 0:
+                out.append(nmt.heartbeat_frame(self.node_id, nmt.STATE_OPERATIONAL))
+                # the next one on its own grid, never a burst of missed ones
+                self.heartbeat_due_us = ticks_add(
+                    self.heartbeat_due_us, (late_us // period_us + 1) * period_us
+                )
         return out
+
+    def _sync_slot(self, late_us, out):
+        """A SYNC slot is due (late_us after it): serve it, or skip what is too late.
+
+        Slots that passed entirely, and a slot more than sync_late_limit_us behind, are
+        skipped and counted as overruns, never replayed; a pending control of the last
+        cycle is dropped and counted too. A served SYNC keeps its slot's instant as the
+        cycle's time, so the grid never drifts."""
+        cycle_us = self.config.cycle_us
+        skipped = late_us // cycle_us
+        slot_us = ticks_add(self.next_sync_us, skipped * cycle_us)
+        late_us -= skipped * cycle_us
+        if self.control_pending:
+            self.control_pending = False
+            skipped += 1
+        if late_us > self.config.sync_late_limit_us:
+            skipped += 1
+            self.next_sync_us = ticks_add(slot_us, cycle_us)
+        else:
+            out.append(self.master.sync_frame())
+            self.cycle_start_us = slot_us
+            self.next_sync_us = ticks_add(slot_us, cycle_us)
+            self.control_pending = True
+        self.overruns += skipped
+        self.overruns_in_row += skipped
+
+    def _watch_drives(self):
+        """A drive that dropped out (boot-up, or NMT state no longer OPERATIONAL) while
+        enabling or running is a lost drive: the stop path."""
+        rod = self.master.lost_drive()
+        if rod < 0:
+            return
+        link = self.master.drives[rod]
+        self.supervisor.latch(STOP_LOST_FEEDBACK, rod)
+        self._stop()
+        if link.dropped:
+            why = "sent a boot-up (it was reset or lost power)"
+        else:
+            why = "left NMT OPERATIONAL (heartbeat state 0x%02X)" % link.nmt_state
+        self.stop_reason = "drive %d dropped out: %s" % (rod + 1, why)
 
     # -- telemetry -----------------------------------------------------------------------
     def telemetry(self):
@@ -211,6 +320,7 @@ class ControllerNode:
             "overruns": self.overruns,
             "resets": self.resets,
             "rejected_frames": self.rejected_frames + self.master.rejected_frames,
+            "ignored_frames": self.master.ignored_total(),
             "stop_code": self.supervisor.stop_code,
             "stop_rod": self.supervisor.stop_rod + 1 if self.supervisor.stop_rod >= 0 else 0,
             "stop_reason": self.stop_reason,
@@ -307,11 +417,27 @@ class ControllerNode:
         self.reference.start(self.cycle_start_us, positions_um)
 
     def _fail_configuration(self):
+        """The SDO set-up failed: FAILED (no NMT start, no SYNC) until an operator reset,
+        with the text naming the drive, the object and what was wrong."""
         self.phase = PHASE_FAILED
         node, index, subindex, code = self.master.config_error
         self.sdo_failure = (node, index, subindex, code)
         self.supervisor.latch(STOP_SDO_SETUP_FAILED, node - 1)
-        self.stop_reason = self._stop_text()
+        self.stop_reason = self.master.config_error_text()
+
+    def _restart_configuration(self):
+        """The way out of FAILED (an operator reset): NMT reset node to every drive at the
+        next step, then the boot again from the start (boot-ups, SDO set-up, NMT start).
+        stop_reason keeps the failure's text until a new stop replaces it."""
+        self.master.restart()
+        self.supervisor.clear()
+        self.sdo_failure = None
+        self.meas = RodMeasurements()  # nothing measured in the new boot yet
+        self.control_pending = False
+        self.overruns_in_row = 0
+        self.phase = PHASE_BOOT
+        self._restart_pending = True
+        self.restarts += 1
 
     def _stop_text(self):
         """The operator's text for the latched stop: code, rod and what is known of it."""

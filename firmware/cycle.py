@@ -8,20 +8,32 @@ read both; nothing here decides anything.
 
 Velocity estimate: the backward difference of the last two fresh samples,
 (x_k - x_j) * 10^6 // (t_k - t_j) (floor; both times are SYNC instants, so t_k - t_j is a
-whole number of cycles, longer when samples were stale), saturated to int32. A stale rod
+whole number of cycles, longer when samples were stale), saturated to int32; after
+FORGET_SAMPLE_CYCLES stale cycles the old sample is dropped and the velocity kept. A stale rod
 keeps its last position and velocity: trackers see it through `fresh`.
 
 Units: positions pos_inc (encoder increments), velocities inc/s, accelerations inc/s^2,
 rod force force_dN (0.1 N, compression positive), references also in um (ref_um), time in
-integer microseconds. The supervisor also reads each rod's run of stale cycles and when its
-drive's last heartbeat came.
+integer microseconds. The supervisor also reads each rod's run of stale cycles and the age
+of its drive's last heartbeat at the SYNC (heartbeat_age_us, -1: none heard yet).
+
+Time: sample and heartbeat instants are stamps of the wrapping 32-bit timebase
+(firmware/timebase.py) and are compared only through ticks_diff. The heartbeat age is set
+from the stamp when a new heartbeat has come and otherwise grows by the time between
+samples, saturated, so that it stays right however long a drive stays silent (a stamp
+compared directly would wrap after 35.8 min and look fresh again).
 """
 
-from firmware.int32 import sat32
+from firmware.int32 import INT32_MAX, sat32
+from firmware.timebase import ticks_diff
 from protocol import cia402, ids, units
 
 N = ids.N_RODS
 US_PER_S = 1000000
+# After this many stale cycles in a row a rod's last sample is no base for a velocity: at
+# most 1000 s (cycles up to 1 s), well inside the 35.8 min a stamp difference holds
+FORGET_SAMPLE_CYCLES = 1000
+STALE_CYCLES_MAX = 0x3FFFFFFF  # the stale run saturates (int32 for ever)
 
 
 def um_to_inc_rate(value_um):
@@ -38,38 +50,67 @@ class RodMeasurements:
         self.force_dN = [0] * N
         self.fresh = [False] * N
         self.stale_cycles = [0] * N  # cycles in a row without a fresh TPDO1
-        self.heartbeat_us = [-1] * N  # when each drive's last heartbeat arrived
+        self.heartbeat_us = [-1] * N  # when each drive's last heartbeat arrived (a stamp)
+        self.heartbeat_age_us = [-1] * N  # its age at the SYNC, >= 0; -1: none heard yet
         self.state = [cia402.UNKNOWN] * N
         self.n_fresh = 0
-        self._last_sample_us = [-1] * N
+        self._last_sample_us = [0] * N
+        self._has_sample = [False] * N
+        self._age_us = [0] * N  # signed: a heartbeat after the SYNC is "younger" than it
+        self._heartbeat_seen = [0] * N  # the master's heartbeat count at the last update
+        self._heard = [False] * N
+        self._has_update = False
 
     def update(self, master, sample_us):
         """Take this cycle's feedback (sampled at the SYNC at sample_us) from the CANopen
         master; returns the number of stale rods."""
+        elapsed_us = ticks_diff(sample_us, self.sample_us) if self._has_update else 0
+        self._has_update = True
         self.sample_us = sample_us
         cycle = master.cycle
         n_fresh = 0
         for rod in range(N):
             link = master.drives[rod]
             self.state[rod] = link.state
-            self.heartbeat_us[rod] = link.heartbeat_us
+            self._heartbeat_age(rod, link, sample_us, elapsed_us)
             if link.tpdo1_cycle != cycle:
                 self.fresh[rod] = False
-                self.stale_cycles[rod] += 1
+                stale = self.stale_cycles[rod]
+                if stale < STALE_CYCLES_MAX:
+                    self.stale_cycles[rod] = stale + 1
+                if stale >= FORGET_SAMPLE_CYCLES:
+                    self._has_sample[rod] = False  # too old to difference against
                 continue
             self.stale_cycles[rod] = 0
-            last_us = self._last_sample_us[rod]
-            if last_us >= 0 and sample_us > last_us:
+            dt_us = ticks_diff(sample_us, self._last_sample_us[rod])
+            if self._has_sample[rod] and dt_us > 0:
                 self.velocity_inc_s[rod] = sat32(
-                    (link.position_inc - self.position_inc[rod]) * US_PER_S // (sample_us - last_us)
+                    (link.position_inc - self.position_inc[rod]) * US_PER_S // dt_us
                 )
             self.position_inc[rod] = link.position_inc
             self.force_dN[rod] = link.force_dN
             self._last_sample_us[rod] = sample_us
+            self._has_sample[rod] = True
             self.fresh[rod] = True
             n_fresh += 1
         self.n_fresh = n_fresh
         return N - n_fresh
+
+    def _heartbeat_age(self, rod, link, sample_us, elapsed_us):
+        if link.heartbeat_count != self._heartbeat_seen[rod]:
+            # a new heartbeat: its age from its stamp (negative when it came after the SYNC)
+            self._heartbeat_seen[rod] = link.heartbeat_count
+            self._heard[rod] = True
+            self.heartbeat_us[rod] = link.heartbeat_us
+            age_us = ticks_diff(sample_us, link.heartbeat_us)
+        elif not self._heard[rod]:
+            return  # none heard yet
+        else:
+            age_us = self._age_us[rod] + elapsed_us
+            if age_us > INT32_MAX:
+                age_us = INT32_MAX
+        self._age_us[rod] = age_us
+        self.heartbeat_age_us[rod] = age_us if age_us > 0 else 0
 
     def restart(self, master):
         """A run starts: positions as last received, velocities from rest."""

@@ -14,7 +14,7 @@ measurements of this cycle, so each detects within one cycle of the TPDO1 that s
   (stop_rod -1).
 - STOP_LOST_FEEDBACK: a rod's TPDO1 missing at the deadline for `stale_limit_cycles`
   cycles in a row (detection time stale_limit_cycles x cycle), or a drive's heartbeat older
-  than `heartbeat_timeout_us` at the SYNC.
+  than `heartbeat_timeout_us` at the SYNC (0: no heartbeats configured, no check).
 - STOP_DRIVE_NOT_ENABLED: a drive's last statusword shows it outside OPERATION ENABLED
   while the controller runs (a drive fault, a quick stop of its own, lost power).
 - STOP_SENSOR_JUMP: between two fresh samples the position moved faster than the actuator
@@ -143,8 +143,8 @@ class SupervisorConfig:
             raise ValueError("the speed limit must be positive and below the physical speed")
         if overrun_limit < 1:
             raise ValueError("overrun_limit must be at least 1")
-        if rod_force_limit_dN <= 0 or stale_limit_cycles < 1 or heartbeat_timeout_us <= 0:
-            raise ValueError("force limit, stale cycles and heartbeat timeout must be positive")
+        if rod_force_limit_dN <= 0 or stale_limit_cycles < 1 or heartbeat_timeout_us < 0:
+            raise ValueError("force limit, stale cycles positive; heartbeat timeout >= 0")
         self.torque_limit_permille = torque_limit_permille
         self.hard_min_inc = hard_min_inc
         self.hard_max_inc = hard_max_inc
@@ -190,8 +190,8 @@ class Supervisor:
             if meas.stale_cycles[rod] >= c.stale_limit_cycles:
                 self.latch(STOP_LOST_FEEDBACK, rod)
                 return self.stop_code
-            heard_us = meas.heartbeat_us[rod]
-            if heard_us < 0 or meas.sample_us - heard_us > c.heartbeat_timeout_us:
+            age_us = meas.heartbeat_age_us[rod]  # -1: none heard; 0 timeout: no heartbeats
+            if c.heartbeat_timeout_us and (age_us < 0 or age_us > c.heartbeat_timeout_us):
                 self.latch(STOP_LOST_FEEDBACK, rod)
                 return self.stop_code
         rod = _first_not_enabled(meas.state)

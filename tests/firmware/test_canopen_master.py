@@ -110,14 +110,18 @@ def test_tpdo1_belongs_to_the_cycle_it_came_in():
     assert not master.all_tpdo1_in()
 
 
-def test_boot_up_or_any_heartbeat_counts_as_booted():
+def test_only_a_boot_up_counts_as_booted():
     master = CanopenMaster()
-    master.on_frame(nmt.heartbeat_frame(1, nmt.STATE_BOOTUP), 10)
-    master.on_frame(nmt.heartbeat_frame(2, nmt.STATE_PRE_OPERATIONAL), 10)
-    master.on_frame(nmt.heartbeat_frame(3, nmt.STATE_OPERATIONAL), 10)
+    for node in (1, 2, 3, 4):
+        master.on_frame(nmt.heartbeat_frame(node, nmt.STATE_OPERATIONAL), 10)
+        master.on_frame(nmt.heartbeat_frame(node, nmt.STATE_PRE_OPERATIONAL), 10)
+        master.on_frame(nmt.heartbeat_frame(node, nmt.STATE_STOPPED), 10)
     master.on_frame(Frame(ids.heartbeat_id(4), b""), 10)  # malformed: not a boot-up
     assert not master.all_booted()
     assert master.rejected_frames == 1
-    master.on_frame(nmt.heartbeat_frame(4, nmt.STATE_STOPPED), 20)
+    for node in (1, 2, 3):
+        master.on_frame(nmt.heartbeat_frame(node, nmt.STATE_BOOTUP), 20)
+    assert not master.all_booted()
+    master.on_frame(nmt.heartbeat_frame(4, nmt.STATE_BOOTUP), 30)
     assert master.all_booted()
     assert master.start_frame() == Frame(ids.NMT, bytes((nmt.CMD_START, 0)))

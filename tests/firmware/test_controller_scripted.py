@@ -787,17 +787,20 @@ def test_malformed_frames_are_rejected_and_never_raise():
     assert controller.phase != PHASE_FAILED
     rig.run_to_phase(PHASE_RUN)  # the real answers still complete the set-up
     rig.run_cycles(5)
-    # during RUN: a TPDO1 of the wrong length replaces drive 2's, an SDO answer to nothing,
-    # an EMCY of the wrong length that would read as over-current
+    # during RUN: a TPDO1 of the wrong length replaces drive 2's, an EMCY of the wrong
+    # length that would read as over-current (rejected), and a well-formed SDO answer to
+    # nothing (ignored: see the forged-frame tests)
     n_bad = rig.drives[1].sync_count + 1
     rig.drives[1].tpdo1_hook = lambda n, f: Frame(f.can_id, f.data[:7]) if n == n_bad else f
     before = rejected(controller)
+    ignored_before = controller.master.ignored_total()
     stale_before = controller.stale_rods
     t = rig.sync_times()[-1] + CYCLE_US // 2
     rig.inject(t, Frame(ids.sdo_tx_id(1), bytes((0x60, 0x00, 0x10, 0)) + bytes(4)))
     rig.inject(t, Frame(ids.emcy_id(4), bytes((0x10, 0x23, 0x03))))
     rig.run_cycles(3)
-    assert rejected(controller) - before == 3
+    assert rejected(controller) - before == 2
+    assert controller.master.ignored_total() - ignored_before == 1
     assert controller.stale_rods == stale_before + 1
     assert controller.phase == PHASE_RUN
     # the malformed EMCY was not taken: when drive 4 then stops, no code is named

@@ -33,7 +33,7 @@ def healthy():
     meas.sample_us = 1_000_000
     meas.state = [cia402.OPERATION_ENABLED] * 4
     meas.fresh = [True] * 4
-    meas.heartbeat_us = [990_000] * 4
+    meas.heartbeat_age_us = [10_000] * 4
     meas.position_inc = [MID_INC] * 4
     return meas
 
@@ -71,12 +71,13 @@ def test_stale_feedback_stops_after_the_configured_cycles_not_before():
 
 def test_a_silent_heartbeat_stops_after_its_timeout():
     meas = healthy()
-    meas.heartbeat_us[3] = meas.sample_us - 250_000
+    meas.heartbeat_age_us[3] = 250_000
     assert _check(meas) == (STOP_NONE, -1)
-    meas.heartbeat_us[3] = meas.sample_us - 250_001
+    meas.heartbeat_age_us[3] = 250_001
     assert _check(meas) == (STOP_LOST_FEEDBACK, 3)
-    meas.heartbeat_us[3] = -1  # never heard
+    meas.heartbeat_age_us[3] = -1  # never heard
     assert _check(meas) == (STOP_LOST_FEEDBACK, 3)
+    assert _check(meas, heartbeat_timeout_us=0) == (STOP_NONE, -1)  # no heartbeats configured
 
 
 @pytest.mark.parametrize("edge", ["min", "max"])
