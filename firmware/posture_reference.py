@@ -74,6 +74,7 @@ from firmware.geometry import DEFAULT_GEOMETRY
 from firmware.int32 import clamp, div_round, sat32
 from firmware.kinematics import fk, ik_jacobian, ik_um, rotation_q30
 from firmware.rehab_motion import HALF_PI_URAD, ONE_Q28
+from firmware.timebase import ticks_diff
 
 MAX_COORD_UM = 1 << 19
 OFFSET_MAX_Q6 = 1 << 24  # start residual clamp, 262 mm
@@ -230,7 +231,7 @@ class PostureTrajectory:
         """
         if not self.started:
             return self.ref_um, (0, 0, 0, 0), (0, 0, 0, 0)
-        t_us = now_us - self.t0_us
+        t_us = ticks_diff(now_us, self.t0_us)  # stamps of the wrapping timebase
         if t_us < 0:
             t_us = 0
         posture, rates, accs = self.motion.evaluate(t_us, self.start_posture_urad)

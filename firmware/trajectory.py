@@ -19,6 +19,7 @@ inverse kinematics; this module is the rod-space generator used by the parallel 
 """
 
 from firmware.int32 import sat32
+from firmware.timebase import ticks_diff
 
 Q = 28
 ONE_Q28 = 1 << Q
@@ -79,7 +80,7 @@ class RodTrajectory:
         if not self.started:
             return self.start_um, 0, 0
         moves = self.sequence.moves
-        t_us = now_us - self.t0_us
+        t_us = ticks_diff(now_us, self.t0_us)  # stamps of the wrapping timebase
         if t_us < 0:
             t_us = 0
         x0 = self.start_um

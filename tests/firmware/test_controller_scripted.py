@@ -19,6 +19,7 @@ from itertools import pairwise
 
 import pytest
 
+from firmware.canopen_master import IGNORED_SDO_MISMATCH
 from firmware.controller import (
     PHASE_BOOT,
     PHASE_FAILED,
@@ -65,6 +66,7 @@ class ScriptedDrive:
     SYNC (a quick stop completes one SYNC later; a fault reset is refused while
     `fault_persists`); otherwise `state` stays what the test sets.
     tpdo1_hook(sync_number, frame) -> the frame to send instead, or None to send nothing.
+    Its heartbeat period is its 0x1017 (0: none); NMT reset node makes it boot again.
     sdo_hook(request, response) -> the response to send instead (None: send nothing).
     """
 
@@ -98,7 +100,8 @@ class ScriptedDrive:
 
     def on_timer(self, now_us):
         state = self.nmt_state
-        self.next_heartbeat_us = now_us + HEARTBEAT_US
+        period_us = self.od.get(0x1017) * 1000  # the producer time the controller set
+        self.next_heartbeat_us = now_us + period_us if period_us else None
         if state == nmt.STATE_BOOTUP:
             self.nmt_state = nmt.STATE_PRE_OPERATIONAL
         return nmt.heartbeat_frame(self.node_id, state)
@@ -114,6 +117,10 @@ class ScriptedDrive:
                 self.nmt_commands.append(command[0])
                 if command[0] == nmt.CMD_START:
                     self.nmt_state = nmt.STATE_OPERATIONAL
+                elif command[0] == nmt.CMD_RESET_NODE:  # boots again, its settings kept
+                    self.nmt_state = nmt.STATE_BOOTUP
+                    self.next_heartbeat_us = now_us + BOOT_US + 10 * self.node_id
+                    self.state = cia402.SWITCH_ON_DISABLED
             return []
         if cob == ids.SYNC:
             return self._sync()
@@ -533,7 +540,14 @@ def test_drive_that_does_not_fit_is_refused(index, value):
     rig.run_until(300_000)
     assert rig.controller.phase == PHASE_FAILED
     assert rig.controller.master.config_error[:3] == (4, index, 0)
-    assert "drive 4" in rig.controller.stop_reason
+    name = {0x1000: "device type", 0x6502: "supported drive modes"}[index]
+    expected = {0x1000: "0x00020192", 0x6502: "0x00000200 under mask 0x00000200"}[index]
+    assert rig.controller.stop_reason == "drive 4 %s 0x%04X:0 is 0x%08X, expected %s" % (
+        name,
+        index,
+        value,
+        expected,
+    )
     # the refused drive gets no write at all after the check that failed
     assert drive.sdo_requests[-1] == sdo.upload_request(4, index, 0)
     assert_never_started(rig)
@@ -591,13 +605,17 @@ def _upload_answer(_request, response):
     ],
     ids=["index-upload", "index-download", "subindex", "kind-upload", "kind-download"],
 )
-def test_response_to_another_request_fails_the_configuration(step, change):
+def test_response_to_another_request_is_ignored_and_the_request_times_out(step, change):
+    # a response that does not answer the outstanding request (another object, or the
+    # other kind of transfer) is not taken for its answer, whoever sent it: the request
+    # then times out, as if no answer had come
     rig = make_rig()
     rig.drives[0].sdo_hook = _tamper_at(step, change)
     rig.run_until(300_000)
     index, subindex = SETUP[step][:2]
     assert rig.controller.phase == PHASE_FAILED
-    assert rig.controller.master.config_error[:3] == (1, index, subindex)
+    assert rig.controller.master.config_error == (1, index, subindex, sdo.ABORT_TIMEOUT)
+    assert rig.controller.master.ignored_frames[IGNORED_SDO_MISMATCH] == 1
     assert "drive 1" in rig.controller.stop_reason
     assert_never_started(rig)
 
