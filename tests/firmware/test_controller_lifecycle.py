@@ -45,7 +45,10 @@ from firmware.controller import (
     ControllerConfig,
     ControllerNode,
 )
+from firmware.cycle import RodMeasurements
+from firmware.int32 import INT32_MAX
 from firmware.supervisor import STOP_LOST_FEEDBACK, SupervisorConfig
+from firmware.timebase import ticks_us
 from hostsim.tuning import design_pd
 from protocol import cia402, contract, emcy, ids, nmt, pdo, sdo
 
@@ -198,10 +201,15 @@ def test_configuration_at_its_edges_is_accepted():
 
 # -- the wrapping timebase -------------------------------------------------------------------
 WRAPS = {"int32": 1 << 31, "timer": 1 << 32}
-WRAP_AT = {"configure": 1_700, "enable": 5_000, "run": 20_000}  # host times of the wrap
+# host times of the wrap: in the set-up; inside SYNC 0's cycle and inside SYNC 7's (both
+# with drive 2's TPDO1 missing, so their control runs at the deadline, across the wrap);
+# between SYNC 98's sample (200.39 ms; drive 2's TPDO1 missing, so its control runs at the
+# deadline) and the drives' heartbeats at 201.01..201.04 ms, which that control takes in
+WRAP_AT = {"configure": 1_700, "enable": 5_000, "run": 19_000, "heartbeat": 200_700}
 
 
 def _exchange(rig, end_us, silent_drive_at=None):
+    rig.drives[1].tpdo1_hook = lambda n, frame: None if n % 7 == 0 else frame
     rig.run_until(end_us if silent_drive_at is None else silent_drive_at)
     if silent_drive_at is not None:
         rig.drives[2].next_heartbeat_us = None  # drive 3's heartbeat stops
@@ -218,6 +226,7 @@ def test_a_timer_wrap_changes_nothing_frame_for_frame(wrap, where):
     end = 700_000
     silent_at = 300_000  # then the heartbeat check must fire, after the wrap, as in plain
     assert _exchange(wrapped, end, silent_at) == _exchange(plain, end, silent_at)
+    assert plain.controller.stale_rods > 20  # the deadline path did run
     for rig in (plain, wrapped):
         assert rig.controller.phase == PHASE_STOPPED
         assert rig.controller.supervisor.stop_code == STOP_LOST_FEEDBACK
@@ -443,3 +452,47 @@ def test_a_drive_with_the_wrong_identity_is_refused_naming_the_object():
         "drive 2 identity 0x1018:1 is 0x00000000, expected 0x000000AB"
     )
     assert_never_started(rig)
+
+
+# -- time arithmetic that must hold for ever -------------------------------------------------
+def test_a_heartbeat_silent_for_hours_stays_old():
+    # a stamp compared directly would look fresh again after 2^32 us (71.6 min)
+    master = CanopenMaster()
+    meas = RodMeasurements()
+    for node in NODES:
+        master.on_frame(nmt.heartbeat_frame(node, nmt.STATE_BOOTUP), ticks_us(0))
+    ages = []
+    for t_s in range(0, 3 * 3600):  # a sample every second for three hours
+        master.on_frame(nmt.heartbeat_frame(1, nmt.STATE_OPERATIONAL), ticks_us(t_s * 10**6))
+        master.sync_frame()
+        meas.update(master, ticks_us(t_s * 10**6 + 500))
+        ages.append(meas.heartbeat_age_us[1])
+    assert ages[1] == 1_000_500  # heard at 0 s, sampled at 1.0005 s
+    assert all(b >= a for a, b in pairwise(ages))  # only ever older
+    assert ages[-1] == INT32_MAX  # saturated, int32
+    assert meas.heartbeat_age_us[0] == 500  # drive 1, heard every second, stays fresh
+    assert all(-(1 << 31) <= a <= INT32_MAX for a in meas.heartbeat_age_us)
+
+
+def test_a_velocity_after_a_long_gap_is_not_taken_from_a_wrapped_interval():
+    master = CanopenMaster()
+    meas = RodMeasurements()
+    word = cia402.STATE_STATUS_BITS[cia402.OPERATION_ENABLED]
+
+    def sample(t_us, position_inc, nodes=NODES):
+        master.sync_frame()
+        for node in nodes:
+            master.on_frame(pdo.pack_tpdo1(node, word, position_inc, 0), ticks_us(t_us + 300))
+        meas.update(master, ticks_us(t_us))
+
+    sample(0, 1000)
+    sample(2000, 1010)
+    assert meas.velocity_inc_s == [5000] * 4
+    # every rod but rod 1 silent for 2^32 us + 2 ms: the stamps' difference would be 2 ms
+    t = 2000
+    for k in range(1, 2000):
+        t = 2000 + k * ((1 << 32) + 2000) // 1999
+        sample(t, 1010, nodes=(1,))
+    sample(t + 2000, 1020)
+    assert meas.velocity_inc_s[1:] == [5000] * 3  # kept: the old sample was dropped
+    assert meas.velocity_inc_s[0] == 5000
