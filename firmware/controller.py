@@ -6,16 +6,29 @@ control) -> STOPPED (latched when the supervisor stops the run: every drive gets
 stop, torque 0). Only an explicit `request_reset()` while STOPPED leaves it (a reset asked
 for in any other phase is ignored): one cycle of fault reset (RESET), then ENABLE again,
 and the trajectory restarts from where the rods are. A failed configuration ends in
-FAILED: no NMT start, no SYNC.
+FAILED: no NMT start, no SYNC, until an operator reset, which sends NMT reset node to
+every drive and boots again from BOOT. A drive that drops out while ENABLE or RUN (a
+boot-up, or an NMT state other than OPERATIONAL: firmware/canopen_master.py) is a lost
+drive: the stop path (STOP_LOST_FEEDBACK); since it has lost its set-up, the operator's
+reset then boots every drive again too.
 
 One cycle, in this order every time (DESIGN.md section 3):
-  t_k                SYNC goes out (exactly every cycle_us)
+  t_k                SYNC goes out (on the grid t_0 + k x cycle_us, t_0 fixed at NMT start)
   TPDO1s arrive      feedback is recorded as it comes
   all four in, or t_k + deadline_us with whatever came (stale rods are counted)
                      -> the pipeline -> RPDO1s
   t_k+1              the drives apply the RPDO1s at the next SYNC
-A SYNC that falls due while the previous cycle's pipeline has not run (the step was
-called too late) counts an overrun; that cycle's control is skipped, not run late.
+A late step never bursts: a SYNC slot that passed entirely, or by more than
+sync_late_limit_us, is skipped and counted as an overrun, never replayed, and the next
+SYNC is the next slot of the grid; a SYNC that falls due while the previous cycle's
+pipeline has not run drops that control (an overrun too), it is not run late. The
+controller's heartbeat keeps its own grid the same way (one heartbeat after a stall).
+
+Time: the host passes now_us; the firmware keeps only stamps of its wrapping 32-bit
+microsecond timer (firmware/timebase.py) and compares them through ticks_diff, so SYNC,
+heartbeats, deadlines and SDO timeouts run on across the timer's wrap (2^32 us) and the
+int32 one (2^31 us). next_step_us() turns a stamp back into host time relative to the
+last now_us seen (the node interface speaks host time).
 
 The pipeline (`_control`), in a fixed order:
   measure     all four rods from the CANopen master: position, velocity estimate, rod
@@ -200,10 +213,11 @@ class ControllerNode:
     def request_reset(self):
         """Operator's explicit reset after a stop (the only way out of STOPPED); ignored
         in any other phase, so that a reset pressed early cannot clear a later stop."""
+        if self._restart_wanted():
+            self._restart_configuration()
+            return
         if self.phase == PHASE_STOPPED:
             self.reset_requested = True
-        if self.phase == PHASE_FAILED:
-            self._restart_configuration()
 
     def next_step_us(self):
         if self._restart_pending:
@@ -425,6 +439,14 @@ class ControllerNode:
         self.supervisor.latch(STOP_SDO_SETUP_FAILED, node - 1)
         self.stop_reason = self.master.config_error_text()
 
+    def _restart_wanted(self):
+        """An operator reset boots the drives again in FAILED, and in STOPPED when a drive
+        dropped out since the NMT start (a reset or a stop lost it its set-up, which only
+        a new boot restores)."""
+        if self.phase == PHASE_FAILED:
+            return True
+        return self.phase == PHASE_STOPPED and self.master.lost_drive() >= 0
+
     def _restart_configuration(self):
         """The way out of FAILED (an operator reset): NMT reset node to every drive at the
         next step, then the boot again from the start (boot-ups, SDO set-up, NMT start).
@@ -435,6 +457,7 @@ class ControllerNode:
         self.meas = RodMeasurements()  # nothing measured in the new boot yet
         self.control_pending = False
         self.overruns_in_row = 0
+        self.reset_requested = False
         self.phase = PHASE_BOOT
         self._restart_pending = True
         self.restarts += 1

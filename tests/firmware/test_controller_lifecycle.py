@@ -371,6 +371,30 @@ def test_a_reset_while_the_cause_persists_fails_again_and_can_be_repeated():
     assert resets == [nmt.command_frame(nmt.CMD_RESET_NODE, nmt.ALL_NODES)] * 2
 
 
+def test_a_reset_after_a_drive_dropped_out_boots_every_drive_again():
+    rig = running_rig()
+    drive = rig.drives[1]
+    t_next = rig.sync_times()[-1] + CYCLE_US
+    # drive 2 lost power: boot-up, pre-operational (no TPDO1), its CiA 402 state machine reset
+    rig.run_until(t_next - 900)
+    drive.nmt_state = nmt.STATE_PRE_OPERATIONAL
+    drive.state = cia402.SWITCH_ON_DISABLED
+    rig.inject(t_next - 900, nmt.heartbeat_frame(2, nmt.STATE_BOOTUP))
+    rig.run_cycles(5)
+    assert rig.controller.phase == PHASE_STOPPED
+    n_sent = len(rig.sent)
+    rig.controller.request_reset()
+    rig.run_until(rig.now_us)
+    assert [f for _t, f in rig.sent[n_sent:]] == [
+        nmt.command_frame(nmt.CMD_RESET_NODE, nmt.ALL_NODES)
+    ]
+    rig.run_to_phase(PHASE_RUN)
+    rig.run_cycles(5)
+    assert rig.controller.phase == PHASE_RUN
+    assert rig.controller.restarts == 1
+    assert len(rig.reference.starts) == 2
+
+
 def test_a_reset_in_boot_or_configure_does_nothing():
     rig = make_rig()
     rig.controller.request_reset()  # BOOT
