@@ -109,6 +109,7 @@ class CanopenMaster:
         self.drives = [DriveLink() for _ in range(N)]
         self.sync_counter = 0
         self.started = False
+        self.lost_rod = -1  # the first drive that dropped out since the start
         self.config_error = None  # (node_id, index, subindex, abort code or 0) once failed
         self.config_got = None  # the value a failed check read (None: none read)
 
@@ -129,9 +130,20 @@ class CanopenMaster:
             return -1
         can_id = frame.can_id
         function, node = ids.split_cob_id(can_id)
+        rod = ids.drive_index(node)
+        if function == ids.TPDO1_BASE and rod >= 0:  # the hot path: every drive, every cycle
+            values = pdo.unpack_tpdo1(frame)
+            if values is None:
+                self.rejected_frames += 1
+                return -1
+            link = self.drives[rod]
+            link.statusword, link.position_inc, link.force_dN = values
+            link.state = cia402.state_from_statusword(link.statusword)
+            link.tpdo1_cycle = self.cycle
+            link.last_heard_us = now_us
+            return rod
         if can_id == ids.NMT or can_id == ids.SYNC or node == self.node_id:
             return self._ignore(IGNORED_FOREIGN_MASTER)
-        rod = ids.drive_index(node)
         if function == ids.RPDO1_BASE or function == ids.SDO_RX_BASE:
             # frames to the drives that only this master sends (any node id)
             return self._ignore(IGNORED_FOREIGN_MASTER)
@@ -146,16 +158,6 @@ class CanopenMaster:
                 return self._ignore(IGNORED_UNKNOWN_NODE)
             return -1
         link = self.drives[rod]
-        if function == ids.TPDO1_BASE:
-            values = pdo.unpack_tpdo1(frame)
-            if values is None:
-                self.rejected_frames += 1
-                return -1
-            link.statusword, link.position_inc, link.force_dN = values
-            link.state = cia402.state_from_statusword(link.statusword)
-            link.tpdo1_cycle = self.cycle
-            link.last_heard_us = now_us
-            return rod
         if function == ids.HEARTBEAT_BASE:
             state = nmt.parse_heartbeat(frame)
             if state is None:
@@ -167,6 +169,10 @@ class CanopenMaster:
                     link.dropped = True
             elif state == nmt.STATE_OPERATIONAL and self.started:
                 link.operational_seen = True
+            # (dropped and operational_seen are only set once started)
+            lost = link.dropped or (link.operational_seen and state != nmt.STATE_OPERATIONAL)
+            if lost and self.lost_rod < 0:
+                self.lost_rod = rod
             link.nmt_state = state
             link.last_heard_us = now_us
             link.heartbeat_us = now_us
@@ -200,15 +206,7 @@ class CanopenMaster:
     def lost_drive(self):
         """The first drive that dropped out since the NMT start (a boot-up, or a state
         other than OPERATIONAL after it had reported OPERATIONAL), else -1."""
-        if not self.started:
-            return -1
-        for rod in range(N):
-            link = self.drives[rod]
-            if link.dropped:
-                return rod
-            if link.operational_seen and link.nmt_state != nmt.STATE_OPERATIONAL:
-                return rod
-        return -1
+        return self.lost_rod
 
     # -- SDO configuration ---------------------------------------------------------------
     def configured(self):

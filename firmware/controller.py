@@ -173,6 +173,8 @@ class ControllerNode:
         self._now_us = 0  # the stamp of the last step or reception
         self._host_now_us = 0  # the host's time then (the node interface speaks host time)
         self._restart_pending = False  # NMT reset node to send at the next step
+        self._due_us = None  # next_step_us(), host time
+        self._due_stale = False
         # the last completed cycle and the counters, for telemetry()
         self.cycles_run = 0
         self.stale_rods = 0
@@ -222,22 +224,36 @@ class ControllerNode:
     def next_step_us(self):
         if self._restart_pending:
             return self._host_now_us
+        if self._due_stale:
+            self._due_us = self._next_due_us()
+            self._due_stale = False
+        return self._due_us
+
+    def _next_due_us(self):
+        """Host time of the next timer work (at most once per step: only a step moves it)."""
         if self.phase == PHASE_BOOT or self.phase == PHASE_FAILED:
             return None
         if self.phase == PHASE_CONFIGURE:
             due = self.master.sdo_deadline_us()
             return None if due is None else self._host_time(due)
-        t = self.next_sync_us
+        now = self._now_us
+        t = ticks_diff(self.next_sync_us, now)  # each due time as us from now
         if self.control_pending:
-            deadline = ticks_add(self.cycle_start_us, self.config.deadline_us)
-            if ticks_diff(deadline, t) < 0:
-                t = deadline
-        if self.heartbeat_period_us and ticks_diff(self.heartbeat_due_us, t) < 0:
-            t = self.heartbeat_due_us
-        return self._host_time(t)
+            d = ticks_diff(self.cycle_start_us, now) + self.config.deadline_us
+            if d < t:
+                t = d
+        if self.heartbeat_period_us:
+            d = ticks_diff(self.heartbeat_due_us, now)
+            if d < t:
+                t = d
+        return self._host_now_us + t
 
     def step(self, now_us):
-        now = self._clock(now_us)
+        out = self._step(self._clock(now_us))
+        self._due_stale = True  # only a step moves the timers
+        return out
+
+    def _step(self, now):
         out = []
         if self._restart_pending:
             self._restart_pending = False
