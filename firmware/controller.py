@@ -214,7 +214,8 @@ class ControllerNode:
 
     def request_reset(self):
         """Operator's explicit reset after a stop (the only way out of STOPPED); ignored
-        in any other phase, so that a reset pressed early cannot clear a later stop."""
+        in any other phase, so that a reset pressed early cannot clear a later stop.
+        In FAILED, or after a drive dropped out, it boots the drives again instead."""
         if self._restart_wanted():
             self._restart_configuration()
             return
