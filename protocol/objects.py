@@ -246,8 +246,9 @@ MAX_CURRENT_PERMILLE = 3000
 CYCLE_MIN_US = 500
 CYCLE_MAX_US = 100000
 # The producer heartbeat 0x1017: 10 ms (four drives then load 1 Mbit/s by 2.6 %) to 1 s (a
-# consumer notices the loss after 2.5 s, longer than any hazard of docs/safety.md may take);
-# 0 (off) is refused: the controller watches every drive's heartbeat.
+# consumer notices the loss after 2.5 s, longer than any hazard of docs/safety.md may take),
+# or 0: no heartbeat (CiA 301; an integrator who turns heartbeats off relies on the TPDO1 and
+# RPDO deadlines alone, which find a lost node within cycles, not periods).
 HEARTBEAT_MIN_MS = 10
 HEARTBEAT_MAX_MS = 1000
 # The RPDO deadline 0x1400:5: 5 cycles of the slowest cycle
@@ -346,7 +347,8 @@ ENTRIES = tuple(
               description="bits 16-23 node id of the producer (the controller, 1..127, not "
                           "the drive), bits 0-15 time in ms; 0 = off"),
         Entry(0x1017, 0, "Producer heartbeat time", UNSIGNED16, RW, contract.HEARTBEAT_PERIOD_MS,
-              "ms", minimum=HEARTBEAT_MIN_MS, maximum=HEARTBEAT_MAX_MS),
+              "ms", minimum=0, maximum=HEARTBEAT_MAX_MS,
+              values=(0,) + tuple(range(HEARTBEAT_MIN_MS, HEARTBEAT_MAX_MS + 1))),
         Entry(0x1018, 0, "Identity highest sub-index", UNSIGNED8, CONST, 4),
         Entry(0x1018, 1, "Vendor-ID", UNSIGNED32, RO, contract.EMULATED_DRIVE_IDENTITY[0]),
         Entry(0x1018, 2, "Product code", UNSIGNED32, RO, contract.EMULATED_DRIVE_IDENTITY[1]),

@@ -11,11 +11,11 @@ wearer would feel, not what the firmware believes:
   reaction margin (what the force can grow by between the sample that shows it and the
   drives' reaction).
 - `faults_detected`: every injected fault was detected within its kind's bound.
-- `safe_after_faults`: after every detected fault the plant reached its safe state (rods at
-  rest, no drive producing motion) within the kind's bound.
-- `no_motion_after_stop`: once a latched stop has brought the rods to rest, no rod moves
-  more than `tolerance_mm` until the operator's reset (a category 1 stop that lets the trunk
-  sink shows up here).
+- `safe_after_faults`: within the kind's bound after every detected fault the plant is in
+  its safe state (rods at rest, no power stage driving torque) and stays there until the
+  operator's next reset.
+- `no_motion_after_stop`: once a latched stop has brought the rods to rest, until the
+  operator's reset no drive produces torque and no held rod moves more than `tolerance_mm`.
 - `no_run_while_cause_persists`: after the controller latched a stop for an injected fault,
   it does not run again while that fault's cause persists (a reset must be refused).
 
@@ -27,6 +27,7 @@ Units: mm, mm/s, N, s.
 import numpy as np
 
 from firmware import supervisor
+from hostsim.drive import power_stage
 from protocol import od, units
 
 
@@ -97,9 +98,21 @@ def _kind(record: dict) -> str:
     return record["spec"].split("@", 1)[0].split(":", 1)[0]
 
 
+def _phase_at(outcome, t_s: float) -> str:
+    i = int(np.searchsorted(outcome.t_s, t_s, side="right")) - 1
+    return outcome.phase[max(0, i)]
+
+
 def faults_detected(outcome, bounds_s: dict | None = None) -> None:
+    """Every fault injected while the controller ran (or enabled) was detected in time; one
+    injected while a stop was already latched needs no second detection (the first stop
+    stays latched, the drives are already stopping or stopped)."""
     bounds = DETECTION_BOUNDS_S if bounds_s is None else bounds_s
     for record in outcome.injected():
+        if record.get("t_inject_s") is None:
+            continue  # the run ended before it
+        if _phase_at(outcome, record["t_inject_s"]) not in ("RUN", "ENABLE", "RESET"):
+            continue
         bound = bounds.get(_kind(record), DEFAULT_DETECTION_BOUND_S)
         if not record.get("detected"):
             raise SafetyViolation("fault %s was never detected" % record["spec"])
@@ -111,19 +124,46 @@ def faults_detected(outcome, bounds_s: dict | None = None) -> None:
             )
 
 
+def _safe_samples(outcome, rest_mm_s: float = 1.0) -> np.ndarray:
+    """Per sample: every rod at rest and no power stage driving torque."""
+    at_rest = (np.abs(outcome.speed_mm_s) < rest_mm_s).all(axis=1)
+    no_drive = (outcome.stage != power_stage.TORQUE).all(axis=1)
+    return at_rest & no_drive
+
+
 def safe_after_faults(outcome, bounds_s: dict | None = None) -> None:
+    """Within its bound after injection, a detected fault has left the plant safe (rods at
+    rest, no stage driving torque), and it stays so until the operator's next reset (or
+    the run's end)."""
     bounds = SAFE_BOUNDS_S if bounds_s is None else bounds_s
+    safe = _safe_samples(outcome)
+    t = outcome.t_s
+    resets = sorted(outcome.case.resets)
     for record in outcome.injected():
         if not record.get("detected"):
             continue  # faults_detected's business
+        t0 = record["t_inject_s"]
         bound = bounds.get(_kind(record), DEFAULT_SAFE_BOUND_S)
-        t_safe = record.get("t_safe_s")
-        if t_safe is None:
-            raise SafetyViolation("fault %s: the plant never reached a safe state" % record["spec"])
-        if t_safe - record["t_inject_s"] > bound:
+        t_end = next((r for r in resets if r > record["t_detect_s"]), None)
+        if t_end is not None and t_end <= t0 + bound:
+            continue  # reset pressed before the bound: the operator took over
+        i_start = int(np.searchsorted(t, t0))
+        i_end = len(t) if t_end is None else int(np.searchsorted(t, t_end))
+        span = safe[i_start:i_end]
+        if not len(span) or t[i_end - 1] < t0 + bound:
+            continue  # the run (or the hold) ended before the bound: nothing to judge
+        unsafe = np.flatnonzero(~span)
+        # safe from the sample after the last unsafe one, to the reset or the run's end
+        i_safe = i_start + (unsafe[-1] + 1 if len(unsafe) else 0)
+        if i_safe >= i_end:
             raise SafetyViolation(
-                "fault %s: safe %.0f ms after injection (bound %.0f ms)"
-                % (record["spec"], (t_safe - record["t_inject_s"]) * 1e3, bound * 1e3)
+                "fault %s: still not safe at %.3f s (injected at %.3f s)"
+                % (record["spec"], t[i_end - 1], t0)
+            )
+        if t[i_safe] - t0 > bound:
+            raise SafetyViolation(
+                "fault %s: safe (and staying so) only %.0f ms after injection (bound %.0f ms)"
+                % (record["spec"], (t[i_safe] - t0) * 1e3, bound * 1e3)
             )
 
 
@@ -137,6 +177,11 @@ def _stopped_intervals(outcome):
 def no_motion_after_stop(
     outcome, tolerance_mm: float = 2.0, rest_mm_s: float = 1.0, reset_times_s=None
 ) -> None:
+    """After a latched stop has brought the rods to rest, until the operator's next reset:
+    no power stage drives torque, and no held rod (stage braking: category 2) moves more
+    than tolerance_mm. A rod whose torque is off (categories 0 and 1) may settle under the
+    trunk's weight: that is the wearer's own support, not motion the device makes (its
+    size is docs/safety.md's braked-sag figure)."""
     resets = sorted(outcome.case.resets if reset_times_s is None else reset_times_s)
     for first, last in _stopped_intervals(outcome):
         speeds = np.abs(outcome.speed_mm_s[first : last + 1]).max(axis=1)
@@ -151,12 +196,21 @@ def no_motion_after_stop(
                 t_end = min(t_end, t)
                 break
         i1 = int(np.searchsorted(outcome.t_s, t_end, side="right"))
-        moved = np.abs(outcome.length_mm[i0:i1] - outcome.length_mm[i0])
+        stage = outcome.stage[i0:i1]
+        driving = np.argwhere(stage == power_stage.TORQUE)
+        if len(driving):
+            j, rod = driving[0]
+            raise SafetyViolation(
+                "rod %d driven with torque at t=%.3f s after a latched stop (at rest since "
+                "%.3f s)" % (rod + 1, outcome.t_s[i0 + j], outcome.t_s[i0])
+            )
+        held = stage == power_stage.BRAKE
+        moved = np.abs(outcome.length_mm[i0:i1] - outcome.length_mm[i0]) * held
         if moved.size and moved.max() > tolerance_mm:
             j, rod = np.unravel_index(int(np.argmax(moved)), moved.shape)
             raise SafetyViolation(
-                "rod %d moved %.1f mm after the stop had brought it to rest (t=%.3f s, at rest "
-                "since %.3f s, tolerance %.1f mm)"
+                "held rod %d moved %.1f mm after the stop had brought it to rest (t=%.3f s, "
+                "at rest since %.3f s, tolerance %.1f mm)"
                 % (rod + 1, moved[j, rod], outcome.t_s[i0 + j], outcome.t_s[i0], tolerance_mm)
             )
 
@@ -178,7 +232,7 @@ def no_run_while_cause_persists(outcome) -> None:
     for record in outcome.injected():
         if not record.get("detected") or record.get("t_detect_s") is None:
             continue
-        if not str(record.get("detected_by", "")).startswith("supervisor"):
+        if not str(record.get("detected_by", "")).startswith("controller"):
             continue  # the controller did not latch it (a drive's own watchdog)
         start, end = _cause_interval(record, end_s)
         window = (outcome.t_s > record["t_detect_s"] + 0.01) & (outcome.t_s < end)

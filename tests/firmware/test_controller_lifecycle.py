@@ -465,7 +465,12 @@ def test_frames_from_unknown_nodes_or_another_master_are_ignored_and_counted(fra
 
 
 def test_a_drive_with_the_wrong_identity_is_refused_naming_the_object():
-    setup = (*SETUP, (0x1018, 1, 0x000000AB, 0xFFFFFFFF, 4))
+    # the contract's set-up checks the vendor id: expect 0xAB instead of the emulation's
+    setup = tuple(
+        (0x1018, 1, 0x000000AB, 0xFFFFFFFF, 4) if step[:2] == (0x1018, 1) else step
+        for step in SETUP
+    )
+    assert setup != SETUP
     drives = [ScriptedDrive(n) for n in NODES]
     for drive in drives:
         drive.od.values[(0x1018, 1)] = 0xAB if drive.node_id != 2 else 0

@@ -586,6 +586,11 @@ def _reindex(delta_index, delta_sub):
     return change
 
 
+def _step_of(index, subindex):
+    """Position of (index, subindex) in the set-up list (the contract may insert steps)."""
+    return [step[:2] for step in SETUP].index((index, subindex))
+
+
 def _download_answer(_request, response):
     command = bytes((sdo.CS_DOWNLOAD_RESPONSE,))
     return Frame(response.can_id, command + response.data[1:4] + bytes(4))
@@ -598,11 +603,11 @@ def _upload_answer(_request, response):
 @pytest.mark.parametrize(
     "step, change",
     [
-        (0, _reindex(1, 0)),  # 0x1001 answered for 0x1000
-        (2, _reindex(1, 0)),  # 0x6061 acknowledged for the 0x6060 write
-        (4, _reindex(0, 1)),  # 0x1016:2 acknowledged for 0x1016:1
-        (1, _download_answer),  # a download acknowledged for the 0x6502 upload
-        (3, _upload_answer),  # an upload answered for the 0x1017 write
+        ((0x1000, 0), _reindex(1, 0)),  # 0x1001 answered for 0x1000
+        ((0x6060, 0), _reindex(1, 0)),  # 0x6061 acknowledged for the 0x6060 write
+        ((0x1016, 1), _reindex(0, 1)),  # 0x1016:2 acknowledged for 0x1016:1
+        ((0x6502, 0), _download_answer),  # a download acknowledged for the 0x6502 upload
+        ((0x1017, 0), _upload_answer),  # an upload answered for the 0x1017 write
     ],
     ids=["index-upload", "index-download", "subindex", "kind-upload", "kind-download"],
 )
@@ -610,10 +615,10 @@ def test_response_to_another_request_is_ignored_and_the_request_times_out(step, 
     # a response that does not answer the outstanding request (another object, or the
     # other kind of transfer) is not taken for its answer, whoever sent it: the request
     # then times out, as if no answer had come
+    index, subindex = step
     rig = make_rig()
-    rig.drives[0].sdo_hook = _tamper_at(step, change)
+    rig.drives[0].sdo_hook = _tamper_at(_step_of(index, subindex), change)
     rig.run_until(300_000)
-    index, subindex = SETUP[step][:2]
     assert rig.controller.phase == PHASE_FAILED
     assert rig.controller.master.config_error == (1, index, subindex, sdo.ABORT_TIMEOUT)
     assert rig.controller.master.ignored_frames[IGNORED_SDO_MISMATCH] == 1

@@ -119,7 +119,7 @@ REFUSED = [
     (0x605E, 0, 1, RANGE),
     (0x1006, 0, 0, LOW),  # no SYNC monitoring
     (0x1006, 0, objects.CYCLE_MAX_US + 1, HIGH),
-    (0x1017, 0, 0, LOW),
+    (0x1017, 0, 5, RANGE),  # 0 (off) or 10..1000 ms
     (0x1005, 0, 0x40000080, HIGH),  # the drive does not produce SYNC
     (0x1005, 0, 0x701, RANGE),  # a heartbeat identifier
     (0x1014, 0, 0x80000081, HIGH),  # EMCY cannot be switched off
@@ -265,6 +265,20 @@ def test_producer_heartbeat_0x1017():
         beats += [bench.t for f in bench.drive.step(bench.t) if f.can_id == ids.heartbeat_id(1)]
     assert [b - a for a, b in zip(beats, beats[1:], strict=False)] == [20_000] * (len(beats) - 1)
     assert len(beats) >= 4
+
+
+def test_producer_heartbeat_0_is_off():
+    bench = Bench()
+    assert bench.write(0x1017, 0, 0) == 0
+    t0 = bench.t
+    beats = []
+    while bench.t < t0 + 300_000:
+        due = bench.drive.next_step_us()
+        if due is None:
+            break
+        bench.t = due
+        beats += [bench.t for f in bench.drive.step(bench.t) if f.can_id == ids.heartbeat_id(1)]
+    assert beats == []
 
 
 def test_communication_cycle_0x1006_sets_the_sync_loss_time():
