@@ -47,6 +47,9 @@ class DriveLink:
         self.position_inc = 0
         self.force_dN = 0
         self.tpdo1_cycle = -1
+        self.velocity_actual_inc_s = 0  # TPDO2 0x606C
+        self.torque_actual_permille = 0  # TPDO2 0x6077
+        self.tpdo2_cycle = -1
         self.last_heard_us = -1
         self.heartbeat_us = -1  # arrival of the last heartbeat (or boot-up)
         self.sdo_step = 0
@@ -92,6 +95,14 @@ class CanopenMaster:
             link.tpdo1_cycle = self.cycle
             link.last_heard_us = now_us
             return rod
+        if function == ids.TPDO2_BASE:
+            values = pdo.unpack_tpdo2(frame)
+            if values is None:
+                self.rejected_frames += 1
+                return -1
+            link.velocity_actual_inc_s, link.torque_actual_permille, _ = values
+            link.tpdo2_cycle = self.cycle
+            return -1
         if function == ids.HEARTBEAT_BASE:
             state = nmt.parse_heartbeat(frame)
             if state is None:

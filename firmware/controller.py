@@ -41,11 +41,16 @@ from firmware.supervisor import (
     STOP_DRIVE_FAULT,
     STOP_DRIVE_NOT_ENABLED,
     STOP_EMCY,
+    STOP_FORCE_FIGHT,
+    STOP_FROZEN_ENCODER,
+    STOP_LOAD_CELL_MISMATCH,
     STOP_LOST_FEEDBACK,
     STOP_NONE,
     STOP_OVERRUN,
+    STOP_RANGE_OF_MOTION,
     STOP_SDO_SETUP_FAILED,
     STOP_TEXT,
+    STOP_TORQUE_IMPLAUSIBLE,
     Supervisor,
     SupervisorConfig,
 )
@@ -130,6 +135,7 @@ class ControllerNode:
         self.rejected_frames = 0
         self.reset_requested = False
         self.resets = 0
+        self.refused_resets = 0  # operator resets refused while the stop's cause persisted
         self.observer = None  # callable(node) after every completed cycle (host probes)
         self._emcy_out = -1  # EMCY code to send with this cycle's RPDOs, -1: none
 
@@ -210,12 +216,29 @@ class ControllerNode:
             "stale_rods": self.stale_rods,
             "overruns": self.overruns,
             "resets": self.resets,
+            "refused_resets": self.refused_resets,
             "rejected_frames": self.rejected_frames + self.master.rejected_frames,
             "stop_code": self.supervisor.stop_code,
             "stop_rod": self.supervisor.stop_rod + 1 if self.supervisor.stop_rod >= 0 else 0,
             "stop_reason": self.stop_reason,
+            "stop_category": self._stop_category(),
+            "stop_categories": self._stop_categories(),
             "tracker": self.tracker.name,
         }
+
+    def _stop_category(self):
+        """IEC 60204-1 category of the latched stop (the most severe of its rods), or None."""
+        if self.supervisor.stop_code == STOP_NONE:
+            return None
+        return min(self.supervisor.categories)
+
+    def _stop_categories(self):
+        """Per-rod categories when they differ (e.g. runaway: 0 on its rod, 2 on the
+        others), else None."""
+        cats = self.supervisor.categories
+        if self.supervisor.stop_code == STOP_NONE or min(cats) == max(cats):
+            return None
+        return list(cats)
 
     def cycle_index(self):
         """Number of the last SYNC sent (0 for the first), the cycle the last control belongs to."""
@@ -251,12 +274,16 @@ class ControllerNode:
             self.phase = PHASE_ENABLE
         if self.phase == PHASE_STOPPED and self.reset_requested:
             self.reset_requested = False
-            self.resets += 1
-            self.supervisor.clear()  # stop_reason keeps the last stop's text
-            self.phase = PHASE_RESET
-            self._emcy_out = emcy.NO_ERROR  # STOPPED is only entered by _stop, with an EMCY
-            for rod in range(N):
-                controlwords[rod] = master.reset_controlword(rod)
+            self.supervisor.observe(meas)
+            if self.supervisor.cause_persists(meas):
+                self.refused_resets += 1
+                self.stop_reason = self._stop_text() + (
+                    "; reset refused while the cause persists (%d refused)" % self.refused_resets
+                )
+            else:
+                self._accept_reset()
+        elif self.phase == PHASE_STOPPED:
+            self.supervisor.observe(meas)
         elif self.phase == PHASE_ENABLE and self.supervisor.check_enabling(meas) != STOP_NONE:
             self._stop()
         elif self.phase == PHASE_ENABLE:
@@ -264,6 +291,7 @@ class ControllerNode:
                 controlwords[rod] = master.enable_controlword(rod)
             if master.all_enabled():
                 self._start_run()
+                self.supervisor.restart()
         elif self.phase == PHASE_RUN and self.supervisor.check(meas, overruns_in_row):
             self._stop()
         if self.phase == PHASE_RUN:
@@ -277,7 +305,7 @@ class ControllerNode:
                 controlwords[rod] = cia402.CONTROLWORD_ENABLE_OPERATION
         elif self.phase == PHASE_STOPPED:
             for rod in range(N):
-                controlwords[rod] = cia402.CONTROLWORD_QUICK_STOP
+                controlwords[rod] = self.supervisor.stop_controlword(rod)
         self.cycles_run += 1
         # pack
         out = [pdo.pack_rpdo1(rod + 1, controlwords[rod], torques[rod]) for rod in range(N)]
@@ -289,6 +317,15 @@ class ControllerNode:
         if self.observer is not None:
             self.observer(self)
         return out
+
+    def _accept_reset(self):
+        """The operator's reset, its cause gone: fault reset, then ENABLE again."""
+        self.resets += 1
+        self.supervisor.accept_reset(self.meas)  # stop_reason keeps the last stop's text
+        self.phase = PHASE_RESET
+        self._emcy_out = emcy.NO_ERROR  # STOPPED is only entered by _stop, with an EMCY
+        for rod in range(N):
+            self.controlwords[rod] = self.master.reset_controlword(rod)
 
     def _stop(self):
         """The supervisor latched a stop: STOPPED, the text, and one EMCY with its code."""
@@ -341,6 +378,38 @@ class ControllerNode:
                     text += ", EMCY 0x%04X" % code
             return text
         meas = self.meas
+        if sup.stop_code == STOP_FORCE_FIGHT or sup.stop_code == STOP_RANGE_OF_MOTION:
+            posture = sup.posture
+            a, b, g = posture.posture_urad
+            axis = ""
+            if posture.axis_over >= 0:
+                axis = ("axial rotation", "flexion/extension", "lateral flexion")[posture.axis_over]
+                axis = ", %s beyond its own limit" % axis
+            return "%s (posture %d, %d, %d urad, range figure %d/1024%s, residual %d um)" % (
+                STOP_TEXT[sup.stop_code],
+                a,
+                b,
+                g,
+                posture.rom_q30 >> 20,
+                axis,
+                posture.residual_um,
+            )
+        if sup.stop_code in (STOP_TORQUE_IMPLAUSIBLE, STOP_LOAD_CELL_MISMATCH, STOP_FROZEN_ENCODER):
+            p = sup.plausibility
+            text = (
+                "rod %d: %s (torque actual %d per mille, off the command by %d; load cell off "
+                "the torque's force by %d dN; velocity actual %d inc/s over %d unchanged "
+                "positions)"
+            )
+            return text % (
+                rod + 1,
+                STOP_TEXT[sup.stop_code],
+                meas.torque_actual_permille[rod],
+                p.torque_error_permille[rod],
+                p.force_error_dN[rod],
+                p.run_speed_inc_s[rod],
+                p.same_position[rod],
+            )
         details = "position %d inc, velocity %d inc/s, force %d dN" % (
             meas.position_inc[rod],
             meas.velocity_inc_s[rod],

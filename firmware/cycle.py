@@ -13,8 +13,10 @@ keeps its last position and velocity: trackers see it through `fresh`.
 
 Units: positions pos_inc (encoder increments), velocities inc/s, accelerations inc/s^2,
 rod force force_dN (0.1 N, compression positive), references also in um (ref_um), time in
-integer microseconds. The supervisor also reads each rod's run of stale cycles and when its
-drive's last heartbeat came.
+integer microseconds. The supervisor also reads each rod's run of stale cycles, when its
+drive's last heartbeat came, and the drive's own velocity and torque actual from its TPDO2
+(every 10th SYNC; `tpdo2_fresh` marks the cycle that first sees a new one, which was
+latched at this SYNC or the one before: TPDO2 queue behind the TPDO1s).
 """
 
 from firmware.int32 import sat32
@@ -40,6 +42,12 @@ class RodMeasurements:
         self.stale_cycles = [0] * N  # cycles in a row without a fresh TPDO1
         self.heartbeat_us = [-1] * N  # when each drive's last heartbeat arrived
         self.state = [cia402.UNKNOWN] * N
+        # TPDO2 (every 10th SYNC): the drive's own velocity actual 0x606C (inc/s) and torque
+        # actual 0x6077 (per mille); tpdo2_fresh: one came for this cycle's SYNC
+        self.velocity_actual_inc_s = [0] * N
+        self.torque_actual_permille = [0] * N
+        self.tpdo2_fresh = [False] * N
+        self._tpdo2_cycle = [-1] * N
         self.n_fresh = 0
         self._last_sample_us = [-1] * N
 
@@ -53,6 +61,14 @@ class RodMeasurements:
             link = master.drives[rod]
             self.state[rod] = link.state
             self.heartbeat_us[rod] = link.heartbeat_us
+            # a TPDO2 queues behind the four TPDO1 (lower priority), so it usually lands
+            # after this cycle's control ran: a sample is new when its SYNC is new
+            fresh2 = link.tpdo2_cycle != self._tpdo2_cycle[rod]
+            self.tpdo2_fresh[rod] = fresh2
+            if fresh2:
+                self._tpdo2_cycle[rod] = link.tpdo2_cycle
+                self.velocity_actual_inc_s[rod] = link.velocity_actual_inc_s
+                self.torque_actual_permille[rod] = link.torque_actual_permille
             if link.tpdo1_cycle != cycle:
                 self.fresh[rod] = False
                 self.stale_cycles[rod] += 1

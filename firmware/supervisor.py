@@ -45,8 +45,11 @@ details. Units: positions pos_inc, velocities inc/s, force dN (0.1 N), torque in
 mille of rated torque, time us.
 """
 
+from firmware import plausibility
 from firmware.cycle import um_to_inc_rate as um_to_inc
+from firmware.geometry import DEFAULT_GEOMETRY
 from firmware.int32 import clamp
+from firmware.posture_monitor import PostureMonitor
 from protocol import cia402, contract, emcy, ids, units
 
 N = ids.N_RODS
@@ -61,6 +64,12 @@ STOP_OVER_STROKE = 6
 STOP_ROD_SPEED = 7
 STOP_ROD_FORCE = 8
 STOP_OVERRUN = 9
+STOP_RANGE_OF_MOTION = 10
+STOP_FORCE_FIGHT = 11
+STOP_FROZEN_ENCODER = 12
+STOP_STUCK_LOAD_CELL = 13
+STOP_TORQUE_IMPLAUSIBLE = 14
+STOP_LOAD_CELL_MISMATCH = 15
 
 STOP_TEXT = {
     STOP_NONE: "no stop",
@@ -73,6 +82,12 @@ STOP_TEXT = {
     STOP_ROD_SPEED: "rod faster than its speed limit",
     STOP_ROD_FORCE: "rod force beyond its limit",
     STOP_OVERRUN: "control step overrun (cycles skipped in a row)",
+    STOP_RANGE_OF_MOTION: "posture beyond the range of motion",
+    STOP_FORCE_FIGHT: "rod lengths fit no rigid posture (rods fight or a sensor lies)",
+    STOP_FROZEN_ENCODER: "encoder frozen while the drive reports motion",
+    STOP_STUCK_LOAD_CELL: "load cell stuck (identical readings)",
+    STOP_TORQUE_IMPLAUSIBLE: "torque actual differs from the command (runaway)",
+    STOP_LOAD_CELL_MISMATCH: "load cell disagrees with the motor torque",
 }
 
 STOP_EMCY = {
@@ -84,7 +99,48 @@ STOP_EMCY = {
     STOP_ROD_SPEED: emcy.SUP_ROD_SPEED,
     STOP_ROD_FORCE: emcy.SUP_ROD_FORCE,
     STOP_OVERRUN: emcy.SUP_STEP_OVERRUN,
+    STOP_RANGE_OF_MOTION: emcy.SUP_RANGE_OF_MOTION,
+    STOP_FORCE_FIGHT: emcy.SUP_FORCE_FIGHT,
+    STOP_FROZEN_ENCODER: emcy.SUP_FROZEN_ENCODER,
+    STOP_STUCK_LOAD_CELL: emcy.SUP_STUCK_LOAD_CELL,
+    STOP_TORQUE_IMPLAUSIBLE: emcy.SUP_TORQUE_IMPLAUSIBLE,
+    STOP_LOAD_CELL_MISMATCH: emcy.SUP_LOAD_CELL_MISMATCH,
 }
+
+# IEC 60204-1 stop categories as CiA 402 controlwords (the module docstring says why)
+CAT_TORQUE_OFF = 0  # disable voltage: the power stage off at once
+CAT_CONTROLLED_OFF = 1  # quick stop: brake along 0x6085, then disabled (0x605A set-up)
+CAT_HOLD = 2  # halt (bit 8): brake along 0x6085, stay OPERATION ENABLED and hold
+CATEGORY_CONTROLWORD = (
+    cia402.CONTROLWORD_DISABLE_VOLTAGE,
+    cia402.CONTROLWORD_QUICK_STOP,
+    cia402.CONTROLWORD_ENABLE_OPERATION | cia402.CW_HALT,
+)
+# stop code -> (category of the rod to blame, category of the others)
+STOP_CATEGORY = {
+    STOP_DRIVE_NOT_ENABLED: (CAT_CONTROLLED_OFF, CAT_CONTROLLED_OFF),
+    STOP_SDO_SETUP_FAILED: (CAT_CONTROLLED_OFF, CAT_CONTROLLED_OFF),
+    STOP_DRIVE_FAULT: (CAT_CONTROLLED_OFF, CAT_CONTROLLED_OFF),
+    STOP_LOST_FEEDBACK: (CAT_CONTROLLED_OFF, CAT_CONTROLLED_OFF),
+    STOP_SENSOR_JUMP: (CAT_TORQUE_OFF, CAT_HOLD),
+    STOP_OVER_STROKE: (CAT_HOLD, CAT_HOLD),
+    STOP_ROD_SPEED: (CAT_HOLD, CAT_HOLD),
+    STOP_ROD_FORCE: (CAT_CONTROLLED_OFF, CAT_CONTROLLED_OFF),
+    STOP_OVERRUN: (CAT_CONTROLLED_OFF, CAT_CONTROLLED_OFF),
+    STOP_RANGE_OF_MOTION: (CAT_HOLD, CAT_HOLD),
+    STOP_FORCE_FIGHT: (CAT_CONTROLLED_OFF, CAT_CONTROLLED_OFF),
+    STOP_FROZEN_ENCODER: (CAT_TORQUE_OFF, CAT_HOLD),
+    STOP_STUCK_LOAD_CELL: (CAT_CONTROLLED_OFF, CAT_CONTROLLED_OFF),
+    STOP_TORQUE_IMPLAUSIBLE: (CAT_TORQUE_OFF, CAT_HOLD),
+    STOP_LOAD_CELL_MISMATCH: (CAT_CONTROLLED_OFF, CAT_CONTROLLED_OFF),
+}
+_PLAUSIBILITY_STOP = (
+    STOP_NONE,
+    STOP_STUCK_LOAD_CELL,
+    STOP_FROZEN_ENCODER,
+    STOP_TORQUE_IMPLAUSIBLE,
+    STOP_LOAD_CELL_MISMATCH,
+)
 
 
 # Defaults (configuration: a therapist or integrator sets them per wearer and device)
@@ -99,6 +155,27 @@ STALE_LIMIT_CYCLES = 3
 # one is host jitter, two leave the drives 3 cycles on one torque; their own RPDO deadline
 # (5 cycles) is the backstop when the controller stops altogether
 OVERRUN_LIMIT = 2
+URAD_PER_DEG_NUM = 17453293  # pi / 180 rad in urad, x 1000
+# range of motion (lumbar norms, Magee; AMA; DESIGN.md section 6), degrees: axial rotation
+# each side, flexion, extension, lateral flexion each side
+ROM_LIMITS_DEG = (30, 60, 25, 25)
+# the paper's motion (73) asks for 100 deg flexion and 40 deg lateral flexion: a
+# configuration that allows it (the default geometry's stroke does not: GEOMETRY.md)
+PAPER_ROM_LIMITS_DEG = (30, 105, 25, 45)
+STRAP_N_M = 20000  # strap/rod compliance, 20 kN/m (DESIGN.md section 6)
+FK_ITERATIONS = 1
+FIGHT_TOLERANCE_UM = 6000
+STUCK_CYCLES = 25  # 50 ms of identical load cell readings
+FROZEN_CYCLES = 10  # 20 ms of identical positions ...
+FROZEN_SPEED_UM_S = 2000  # ... while the drive reports 2 mm/s or more
+TORQUE_TOLERANCE_PERMILLE = 100
+TORQUE_SAMPLES = 1
+LOAD_CELL_TOLERANCE_DN = 1500
+LOAD_CELL_SAMPLES = 2
+
+
+def deg_to_urad(deg):
+    return (deg * URAD_PER_DEG_NUM + 500) // 1000
 
 
 class SupervisorConfig:
@@ -120,6 +197,18 @@ class SupervisorConfig:
         stale_limit_cycles=STALE_LIMIT_CYCLES,
         heartbeat_timeout_us=None,
         overrun_limit=OVERRUN_LIMIT,
+        rom_limits_urad=None,
+        strap_N_m=STRAP_N_M,
+        fk_iterations=FK_ITERATIONS,
+        fight_tolerance_um=FIGHT_TOLERANCE_UM,
+        stuck_cycles=STUCK_CYCLES,
+        frozen_cycles=FROZEN_CYCLES,
+        frozen_speed_inc_s=None,
+        torque_tolerance_permille=TORQUE_TOLERANCE_PERMILLE,
+        torque_samples=TORQUE_SAMPLES,
+        load_cell_tolerance_dN=LOAD_CELL_TOLERANCE_DN,
+        load_cell_samples=LOAD_CELL_SAMPLES,
+        geometry=DEFAULT_GEOMETRY,
     ):
         if not 0 <= torque_limit_permille <= 32767:
             raise ValueError("torque_limit_permille must be 0..32767")
@@ -155,6 +244,30 @@ class SupervisorConfig:
         self.stale_limit_cycles = stale_limit_cycles
         self.overrun_limit = overrun_limit
         self.heartbeat_timeout_us = heartbeat_timeout_us
+        if rom_limits_urad is None:
+            rom_limits_urad = tuple(deg_to_urad(d) for d in ROM_LIMITS_DEG)
+        if frozen_speed_inc_s is None:
+            frozen_speed_inc_s = um_to_inc(FROZEN_SPEED_UM_S)
+        if len(rom_limits_urad) != 3 + 1 or min(rom_limits_urad) <= 0:
+            raise ValueError("rom_limits_urad: (axial, flexion, extension, lateral), all > 0")
+        if strap_N_m <= 0 or fk_iterations < 1 or fight_tolerance_um <= 0:
+            raise ValueError("strap stiffness, FK iterations and fight tolerance must be > 0")
+        if min(stuck_cycles, frozen_cycles, frozen_speed_inc_s, torque_samples) < 1:
+            raise ValueError("plausibility cycles, samples and speeds must be positive")
+        if min(torque_tolerance_permille, load_cell_tolerance_dN, load_cell_samples) < 1:
+            raise ValueError("plausibility tolerances must be positive")
+        self.rom_limits_urad = tuple(rom_limits_urad)
+        self.strap_N_m = strap_N_m
+        self.fk_iterations = fk_iterations
+        self.fight_tolerance_um = fight_tolerance_um
+        self.stuck_cycles = stuck_cycles
+        self.frozen_cycles = frozen_cycles
+        self.frozen_speed_inc_s = frozen_speed_inc_s
+        self.torque_tolerance_permille = torque_tolerance_permille
+        self.torque_samples = torque_samples
+        self.load_cell_tolerance_dN = load_cell_tolerance_dN
+        self.load_cell_samples = load_cell_samples
+        self.geometry = geometry
 
 
 class Supervisor:
@@ -163,6 +276,16 @@ class Supervisor:
         self.limited = [False] * N
         self.walled = [False] * N
         self.latches = 0  # stops latched since start (the controller sends one EMCY each)
+        self.posture = PostureMonitor(
+            config.geometry, config.rom_limits_urad, config.strap_N_m, config.fk_iterations
+        )
+        self.plausibility = plausibility.Plausibility(config)
+        self.categories = [CAT_CONTROLLED_OFF] * N  # of the latched stop, per rod
+        # the way back after a stop beyond a limit (see the module docstring): how far
+        # beyond its hard stroke each rod may still be, and the range-of-motion figure
+        # allowed, both shrinking as the rods come back; 0 once inside
+        self.stroke_allowance_inc = [0] * N
+        self.rom_allowance_q30 = 0
         self.clear()
 
     def clear(self):
@@ -170,12 +293,29 @@ class Supervisor:
         self.stop_code = STOP_NONE
         self.stop_rod = -1
 
+    def restart(self):
+        """A run starts or resumes: the monitors start from what they see next."""
+        self.posture.reset()
+        self.plausibility.restart()
+
     def latch(self, code, rod):
         """Latch a stop found outside the cycle checks (e.g. the boot); the first stays."""
         if self.stop_code == STOP_NONE:
             self.stop_code = code
             self.stop_rod = rod
             self.latches += 1
+            blamed, others = STOP_CATEGORY.get(code, (CAT_CONTROLLED_OFF, CAT_CONTROLLED_OFF))
+            for r in range(N):
+                self.categories[r] = blamed if r == rod else others
+
+    def stop_controlword(self, rod):
+        """The controlword that carries out the latched stop's category on this rod."""
+        return CATEGORY_CONTROLWORD[self.categories[rod]]
+
+    def observe(self, meas):
+        """Keep the monitors' evidence current while stopped (a reset re-evaluates it)."""
+        self.posture.update(meas)
+        self.plausibility.update(meas)
 
     def check(self, meas, overruns_in_row=0):
         """Checks of a running cycle; returns the latched stop code (STOP_NONE: go on).
@@ -183,17 +323,16 @@ class Supervisor:
         if self.stop_code != STOP_NONE:
             return self.stop_code
         c = self.config
+        # the monitors see every cycle, whatever fires first
+        kind = self.plausibility.update(meas)
+        self.posture.update(meas)
         if overruns_in_row >= c.overrun_limit:
             self.latch(STOP_OVERRUN, -1)
             return self.stop_code
-        for rod in range(N):
-            if meas.stale_cycles[rod] >= c.stale_limit_cycles:
-                self.latch(STOP_LOST_FEEDBACK, rod)
-                return self.stop_code
-            heard_us = meas.heartbeat_us[rod]
-            if heard_us < 0 or meas.sample_us - heard_us > c.heartbeat_timeout_us:
-                self.latch(STOP_LOST_FEEDBACK, rod)
-                return self.stop_code
+        rod = self._lost_feedback(meas)
+        if rod >= 0:
+            self.latch(STOP_LOST_FEEDBACK, rod)
+            return self.stop_code
         rod = _first_not_enabled(meas.state)
         if rod >= 0:
             self.latch(STOP_DRIVE_NOT_ENABLED, rod)
@@ -202,11 +341,13 @@ class Supervisor:
             if meas.fresh[rod] and _above(meas.velocity_inc_s[rod], c.max_physical_speed_inc_s):
                 self.latch(STOP_SENSOR_JUMP, rod)
                 return self.stop_code
-        for rod in range(N):
-            pos = meas.position_inc[rod]
-            if pos < c.hard_min_inc or pos > c.hard_max_inc:
-                self.latch(STOP_OVER_STROKE, rod)
-                return self.stop_code
+        if kind != plausibility.NONE:
+            self.latch(_PLAUSIBILITY_STOP[kind], self.plausibility.rod)
+            return self.stop_code
+        rod = self._over_stroke(meas)
+        if rod >= 0:
+            self.latch(STOP_OVER_STROKE, rod)
+            return self.stop_code
         for rod in range(N):
             if _above(meas.velocity_inc_s[rod], c.rod_speed_limit_inc_s):
                 self.latch(STOP_ROD_SPEED, rod)
@@ -215,7 +356,84 @@ class Supervisor:
             if _above(meas.force_dN[rod], c.rod_force_limit_dN):
                 self.latch(STOP_ROD_FORCE, rod)
                 return self.stop_code
+        if self.posture.residual_um > c.fight_tolerance_um:
+            self.latch(STOP_FORCE_FIGHT, -1)
+            return self.stop_code
+        if self._beyond_rom():
+            self.latch(STOP_RANGE_OF_MOTION, -1)
         return self.stop_code
+
+    def _lost_feedback(self, meas):
+        c = self.config
+        for rod in range(N):
+            if meas.stale_cycles[rod] >= c.stale_limit_cycles:
+                return rod
+            heard_us = meas.heartbeat_us[rod]
+            if heard_us < 0 or meas.sample_us - heard_us > c.heartbeat_timeout_us:
+                return rod
+        return -1
+
+    def _over_stroke(self, meas):
+        """The first rod beyond its hard stroke (and beyond its allowance), else -1; the
+        allowances shrink to what is left of each excursion."""
+        c = self.config
+        found = -1
+        for rod in range(N):
+            pos = meas.position_inc[rod]
+            excess = c.hard_min_inc - pos if pos < c.hard_min_inc else pos - c.hard_max_inc
+            if excess < 0:
+                excess = 0
+            allowance = self.stroke_allowance_inc[rod]
+            if excess > allowance and found < 0:
+                found = rod
+            elif excess < allowance:
+                self.stroke_allowance_inc[rod] = excess
+        return found
+
+    def _beyond_rom(self):
+        rom = self.posture.rom_q30
+        allowance = self.rom_allowance_q30
+        if rom > ROM_ONE_Q30 and rom > allowance:
+            return True
+        if rom < allowance:
+            self.rom_allowance_q30 = rom if rom > ROM_ONE_Q30 else 0
+        return False
+
+    def cause_persists(self, meas):
+        """On an operator reset: is the latched stop's cause still there in this cycle's
+        measurements? (The module docstring lists what each stop re-evaluates.)"""
+        code = self.stop_code
+        c = self.config
+        rod = self.stop_rod
+        if code == STOP_LOST_FEEDBACK:
+            return self._lost_feedback(meas) >= 0
+        if code == STOP_ROD_SPEED:
+            for r in range(N):
+                if _above(meas.velocity_inc_s[r], c.rod_speed_limit_inc_s):
+                    return True
+            return False
+        if code == STOP_ROD_FORCE:
+            for r in range(N):
+                if _above(meas.force_dN[r], c.rod_force_limit_dN):
+                    return True
+            return False
+        if code == STOP_FORCE_FIGHT:
+            return self.posture.residual_um > c.fight_tolerance_um
+        if code == STOP_STUCK_LOAD_CELL:
+            return self.plausibility.same_force[rod] >= c.stuck_cycles
+        return False
+
+    def accept_reset(self, meas):
+        """A reset is accepted: rods left beyond their hard stroke, and a posture left beyond
+        the range of motion, may resume from there but only come back (the allowances)."""
+        c = self.config
+        for rod in range(N):
+            pos = meas.position_inc[rod]
+            excess = c.hard_min_inc - pos if pos < c.hard_min_inc else pos - c.hard_max_inc
+            self.stroke_allowance_inc[rod] = excess if excess > 0 else 0
+        rom = self.posture.rom_q30
+        self.rom_allowance_q30 = rom if rom > ROM_ONE_Q30 else 0
+        self.clear()
 
     def check_enabling(self, meas):
         """Checks while the drives are enabled; returns the latched stop code."""
@@ -249,6 +467,10 @@ class Supervisor:
                 walled = True
             self.walled[rod] = walled
             torques[rod] = t
+        self.plausibility.record_commands(torques)
+
+
+ROM_ONE_Q30 = 1 << 30
 
 
 def _above(value, limit):

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hostsim.rigid_body import rotation_angles
-from protocol import emcy, ids
+from protocol import emcy, emcy_names, ids
 
 
 @dataclass
@@ -100,7 +100,12 @@ class Recorder:
                 code = parsed[0]
                 node = frame.can_id - ids.EMCY_BASE
                 self.faults.append(
-                    Fault(now_us / 1e6, "node %d" % node, code, emcy.CODE_NAMES.get(code, "EMCY"))
+                    Fault(
+                        now_us / 1e6,
+                        "node %d" % node,
+                        code,
+                        emcy_names.CODE_NAMES.get(code, "EMCY"),
+                    )
                 )
 
     def on_control(self, node) -> None:

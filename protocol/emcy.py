@@ -1,12 +1,14 @@
-"""Emergency messages (CiA 301): frame layout, error register bits and the code table.
+"""Emergency messages (CiA 301): frame layout, the codes and their error register bits.
 
 EMCY (0x080 + node id, 8 bytes): error code u16 | error register 0x1001 u8 | 5 bytes
 manufacturer-specific: exohil sends the CiA 402 state at the time, then zeros. Error code
 0x0000 announces "error reset / no error" once every error is gone.
 
-The table lists every code exohil sends, who sends it, the error register bits it sets and
-the reaction. Drive codes follow CiA 301 / CiA 402 (IEC 61800-7-201); 0xFF00-0xFFFF are
+Drive codes follow CiA 301 / CiA 402 (IEC 61800-7-201); 0xFF00-0xFFFF are
 manufacturer-specific: 0xFF1x from the drives, 0xFF0x from the controller's supervisor.
+This module is what the firmware needs (codes, register bits, pack/parse); the table of
+names, sources and reactions is host-only, in protocol/emcy_names.py (as text it would cost
+the firmware about 9 KB of MicroPython heap).
 """
 
 import struct
@@ -51,126 +53,44 @@ SUP_LOST_COMMUNICATION = 0xFF06
 SUP_STEP_OVERRUN = 0xFF07
 SUP_SENSOR_FAULT = 0xFF08
 SUP_DRIVE_FAULT = 0xFF09
+SUP_FROZEN_ENCODER = 0xFF0A
+SUP_STUCK_LOAD_CELL = 0xFF0B
+SUP_TORQUE_IMPLAUSIBLE = 0xFF0C
+SUP_LOAD_CELL_MISMATCH = 0xFF0D
 
 _G = ERR_REG_GENERIC
 _COMM = ERR_REG_GENERIC | ERR_REG_COMMUNICATION
 _MAN = ERR_REG_GENERIC | ERR_REG_MANUFACTURER
 
-# (code, name, source, error register bits, reaction)
-CODES = (
-    (NO_ERROR, "error reset / no error", SOURCE_DRIVE, 0, "none: all errors cleared"),
-    (GENERIC, "generic error", SOURCE_DRIVE, _G, "fault reaction (0x605E), then FAULT"),
-    (
-        OVER_CURRENT,
-        "continuous over-current",
-        SOURCE_DRIVE,
-        _G | ERR_REG_CURRENT,
-        "fault reaction (0x605E), then FAULT",
-    ),
-    (
-        DC_LINK_OVER_VOLTAGE,
-        "DC link over-voltage",
-        SOURCE_DRIVE,
-        _G | ERR_REG_VOLTAGE,
-        "torque off at once, FAULT",
-    ),
-    (
-        DC_LINK_UNDER_VOLTAGE,
-        "DC link under-voltage",
-        SOURCE_DRIVE,
-        _G | ERR_REG_VOLTAGE,
-        "torque off at once, FAULT",
-    ),
-    (
-        ENCODER_FAULT,
-        "incremental sensor 1 fault",
-        SOURCE_DRIVE,
-        _G | ERR_REG_DEVICE_PROFILE,
-        "torque off at once (no speed to brake on), FAULT",
-    ),
-    (CAN_OVERRUN, "CAN overrun (objects lost)", SOURCE_DRIVE, _COMM, "warning only"),
-    (
-        HEARTBEAT_ERROR,
-        "heartbeat consumer timeout (controller lost)",
-        SOURCE_DRIVE,
-        _COMM,
-        "abort connection option (0x6007)",
-    ),
-    (
-        PDO_LENGTH_ERROR,
-        "PDO not processed due to length error",
-        SOURCE_DRIVE,
-        _COMM,
-        "PDO ignored, warning",
-    ),
-    (RPDO_TIMEOUT, "RPDO timeout", SOURCE_DRIVE, _COMM, "abort connection option (0x6007)"),
-    (SYNC_ERROR, "SYNC lost", SOURCE_DRIVE, _COMM, "abort connection option (0x6007)"),
-    (
-        ROD_FORCE_LIMIT,
-        "rod force limit (0x2011) exceeded",
-        SOURCE_DRIVE,
-        _MAN,
-        "fault reaction (0x605E), then FAULT",
-    ),
-    (
-        POSITION_LIMIT,
-        "software position limit (0x607D) exceeded",
-        SOURCE_DRIVE,
-        _MAN,
-        "fault reaction (0x605E), then FAULT",
-    ),
-    (SUP_OVER_STROKE, "supervisor: over-stroke", SOURCE_CONTROLLER, _MAN, "protective stop"),
-    (
-        SUP_ROD_FORCE,
-        "supervisor: excessive rod force",
-        SOURCE_CONTROLLER,
-        _MAN,
-        "torque limit, then stop",
-    ),
-    (SUP_ROD_SPEED, "supervisor: excessive rod speed", SOURCE_CONTROLLER, _MAN, "stop"),
-    (
-        SUP_RANGE_OF_MOTION,
-        "supervisor: posture beyond range of motion",
-        SOURCE_CONTROLLER,
-        _MAN,
-        "stop",
-    ),
-    (
-        SUP_FORCE_FIGHT,
-        "supervisor: rods fight (no rigid posture fits)",
-        SOURCE_CONTROLLER,
-        _MAN,
-        "stop",
-    ),
-    (
-        SUP_LOST_COMMUNICATION,
-        "supervisor: drive communication lost",
-        SOURCE_CONTROLLER,
-        _COMM,
-        "stop",
-    ),
-    (
-        SUP_STEP_OVERRUN,
-        "supervisor: control step overrun",
-        SOURCE_CONTROLLER,
-        _MAN,
-        "stop; the drives' RPDO deadline backs it up",
-    ),
-    (SUP_SENSOR_FAULT, "supervisor: position sensor implausible", SOURCE_CONTROLLER, _MAN, "stop"),
-    (
-        SUP_DRIVE_FAULT,
-        "supervisor: a drive reported a fault",
-        SOURCE_CONTROLLER,
-        _MAN,
-        "stop all drives",
-    ),
-)
-
-CODE_NAMES = {}
-ERROR_REGISTER_BITS = {}
-for _code, _name, _source, _bits, _reaction in CODES:
-    CODE_NAMES[_code] = _name
-    ERROR_REGISTER_BITS[_code] = _bits
+# error register 0x1001 bits each code sets (protocol/emcy_names.py checks it has them all)
+ERROR_REGISTER_BITS = {
+    NO_ERROR: 0,
+    GENERIC: _G,
+    OVER_CURRENT: _G | ERR_REG_CURRENT,
+    DC_LINK_OVER_VOLTAGE: _G | ERR_REG_VOLTAGE,
+    DC_LINK_UNDER_VOLTAGE: _G | ERR_REG_VOLTAGE,
+    ENCODER_FAULT: _G | ERR_REG_DEVICE_PROFILE,
+    CAN_OVERRUN: _COMM,
+    HEARTBEAT_ERROR: _COMM,
+    PDO_LENGTH_ERROR: _COMM,
+    RPDO_TIMEOUT: _COMM,
+    SYNC_ERROR: _COMM,
+    ROD_FORCE_LIMIT: _MAN,
+    POSITION_LIMIT: _MAN,
+    SUP_OVER_STROKE: _MAN,
+    SUP_ROD_FORCE: _MAN,
+    SUP_ROD_SPEED: _MAN,
+    SUP_RANGE_OF_MOTION: _MAN,
+    SUP_FORCE_FIGHT: _MAN,
+    SUP_LOST_COMMUNICATION: _COMM,
+    SUP_STEP_OVERRUN: _MAN,
+    SUP_SENSOR_FAULT: _MAN,
+    SUP_DRIVE_FAULT: _MAN,
+    SUP_FROZEN_ENCODER: _MAN,
+    SUP_STUCK_LOAD_CELL: _MAN,
+    SUP_TORQUE_IMPLAUSIBLE: _MAN,
+    SUP_LOAD_CELL_MISMATCH: _MAN,
+}
 
 
 def emcy_frame(node_id, error_code, error_register, cia402_state=0):

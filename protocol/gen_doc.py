@@ -24,6 +24,7 @@ from protocol import (
     cia402,
     contract,
     emcy,
+    emcy_names,
     ids,
     names,
     nmt,
@@ -472,7 +473,7 @@ def _decoded_pdo(layout, values):
                 decimal(Fraction(raw * units.RATED_TORQUE_MNM, 1000)),
             )
         elif entry.index == 0x603F:
-            meaning = "0x%04X: %s" % (raw, emcy.CODE_NAMES.get(raw, "unknown code"))
+            meaning = "0x%04X: %s" % (raw, emcy_names.CODE_NAMES.get(raw, "unknown code"))
         rows.append([entry.name, raw, meaning])
     return table(["Field", "Raw", "Physical"], rows)
 
@@ -598,7 +599,7 @@ def _messages():
         table(
             ["Field", "Raw", "Meaning"],
             [
-                ["error code", "0x%04X" % code, emcy.CODE_NAMES[code]],
+                ["error code", "0x%04X" % code, emcy_names.CODE_NAMES[code]],
                 ["error register", "0x%02X" % register, bits_of(register, ERROR_REGISTER_BITS)],
                 ["state", frame.data[3], state_name(frame.data[3])],
             ],
@@ -1105,7 +1106,7 @@ def _faults():
     out.append(table(["Object", "Name", "Default", "Meaning"], rows))
     out += ["", "Every EMCY code exohil sends:", ""]
     rows = []
-    for code, name, source, bits, reaction in emcy.CODES:
+    for code, name, source, bits, reaction in emcy_names.CODES:
         rows.append(["0x%04X" % code, name, source, "0x%02X" % bits, reaction])
     out.append(table(["Code", "Meaning", "Sent by", "Error register", "Reaction"], rows))
     out.append("")

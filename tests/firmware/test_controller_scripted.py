@@ -77,7 +77,8 @@ class ScriptedDrive:
         self.state = cia402.SWITCH_ON_DISABLED
         self.follow = True
         self.fault_persists = False
-        self.position_inc = 80000 + 1000 * node_id
+        # about the neutral posture (271.57 mm), so that the supervisor sees one rigid posture
+        self.position_inc = 873000 + 1000 * node_id
         self.step_inc = 0  # the rod moves this much per SYNC, whatever the torque
         self.answer_sdo = True
         self.sdo_hook = None
@@ -151,7 +152,9 @@ class ScriptedDrive:
         if self.nmt_state != nmt.STATE_OPERATIONAL:
             return []
         sw = statusword_of(self.state)
-        frame = pdo.pack_tpdo1(self.node_id, sw, self.position_inc, 0)
+        # a load cell is never still: +-0.5 N of dither, or the supervisor sees it stuck
+        force_dN = (n * 7 + self.node_id) % 11 - 5
+        frame = pdo.pack_tpdo1(self.node_id, sw, self.position_inc, force_dN)
         if self.tpdo1_hook is not None:
             frame = self.tpdo1_hook(n, frame)
         if frame is None:

@@ -15,7 +15,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from repo_paths import ROOT
 
-from protocol import cia402, emcy, gen_dbc, ids, names, nmt, objects, od, pdo, sdo
+from protocol import cia402, emcy, emcy_names, gen_dbc, ids, names, nmt, objects, od, pdo, sdo
 
 DBC_PATH = ROOT / "protocol" / "exohil.dbc"
 NODES = ids.DRIVE_NODE_IDS + (ids.CONTROLLER_NODE_ID,)
@@ -149,7 +149,7 @@ def test_heartbeats_decode(db, node, state):
 
 @given(
     node=st.sampled_from(NODES),
-    code_row=st.sampled_from(emcy.CODES),
+    code_row=st.sampled_from(emcy_names.CODES),
     register=st.integers(0, 255),
     state=st.sampled_from(sorted(s for s in cia402.STATE_NAMES if s >= 0)),
 )
