@@ -350,7 +350,7 @@ def test_a_frozen_encoder_stops_when_the_drive_says_its_motor_turns():
             meas.position_inc[1] = NEUTRAL_INC + 50 * 40
 
     code, cycles = _run(Supervisor(c), 200, frozen)
-    assert code == STOP_FROZEN_ENCODER and cycles == 61  # 10 repeats, a TPDO2 among them
+    assert code == STOP_FROZEN_ENCODER and cycles == 60  # at the first TPDO2 of the run
     slow = _tpdo2_every_10(velocity=speed - 1)
 
     def frozen_slow(meas, k):
@@ -482,3 +482,13 @@ def test_emcy_codes_of_the_new_hazards_and_the_firmware_without_the_name_table()
     for code in codes:
         assert 0xFF01 <= code <= 0xFF0F and code in emcy.ERROR_REGISTER_BITS
     assert not hasattr(emcy, "CODES") and not hasattr(emcy, "CODE_NAMES")
+
+
+def test_lost_feedback_refuses_a_reset_until_the_rod_is_heard_again():
+    sup = Supervisor(SupervisorConfig(3000))
+    meas = healthy()
+    meas.fresh[2] = False
+    meas.stale_cycles[2] = 3
+    assert sup.check(meas) == STOP_LOST_FEEDBACK
+    assert sup.cause_persists(meas)
+    assert not sup.cause_persists(healthy())
