@@ -139,7 +139,7 @@ def test_a_drifting_load_cell_is_caught_against_the_motor_torque(running_runner,
     tolerance_reads = sup.config.load_cell_tolerance_dN // 20  # one reading a cycle
     t_cross = t0 + tolerance_reads * RunConfig().cycle_us
     assert 0 < t_stop - t_cross <= 150_000
-    assert HARD_MIN_M <= lo and hi <= HARD_MAX_M
+    assert lo >= HARD_MIN_M and hi <= HARD_MAX_M
 
 
 def test_an_operator_reset_is_refused_while_the_load_cell_stays_stuck(running_runner):
