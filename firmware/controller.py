@@ -2,10 +2,12 @@
 
 Phases: BOOT (wait for every drive's boot-up) -> CONFIGURE (SDO set-up of each drive, then
 NMT start) -> ENABLE (SYNC running, CiA 402 enable sequence) -> RUN (trajectory and
-control) -> STOPPED (latched when the supervisor stops the run: every drive gets quick
-stop, torque 0). Only an explicit `request_reset()` while STOPPED leaves it (a reset asked
-for in any other phase is ignored): one cycle of fault reset (RESET), then ENABLE again,
-and the trajectory restarts from where the rods are. A failed configuration ends in
+control) -> STOPPED (latched when the supervisor stops the run: each drive gets the
+controlword of its stop category, firmware/supervisor.py, torque 0). Only an explicit
+`request_reset()` while STOPPED leaves it (a reset asked for in any other phase is
+ignored), and only once the supervisor finds the stop's cause gone (else it is refused and
+counted): one cycle of fault reset (RESET), then ENABLE again, and the trajectory restarts
+from where the rods are. A failed configuration ends in
 FAILED: no NMT start, no SYNC.
 
 One cycle, in this order every time (DESIGN.md section 3):

@@ -3,12 +3,14 @@
 It sits in two slots of the control pipeline (firmware/controller.py): `check(meas)` runs
 after the measure phase and before any reference or tracker, and may stop the run;
 `limit(torques, meas)` runs after the tracker and bounds every command that goes on the bus.
-A stop latches: its code and rod stay until `clear()`, which the controller calls only on
-an explicit operator reset. Latched stops (codes below) and the non-latching limit flags of
-`limit` (`limited`, `walled`: a command was shaped, nothing is wrong) are kept apart.
+A stop latches: its code, rod and per-rod stop categories stay until the operator's reset
+(`accept_reset`, only if `cause_persists` says the cause is gone). Latched stops (codes
+below) and the non-latching limit flags of `limit` (`limited`, `walled`: a command was
+shaped, nothing is wrong) are kept apart.
 
 Checks of a running cycle, in this order (the first that fires is latched), each on the
-measurements of this cycle, so each detects within one cycle of the TPDO1 that shows it:
+measurements of this cycle, so each detects within one cycle of the TPDO1 (or TPDO2) that
+shows it:
 - STOP_OVERRUN: `overrun_limit` control cycles in a row were skipped because the step ran
   late (a SYNC fell due while the previous cycle's control was pending); not a rod's fault
   (stop_rod -1).
@@ -20,9 +22,26 @@ measurements of this cycle, so each detects within one cycle of the TPDO1 that s
 - STOP_SENSOR_JUMP: between two fresh samples the position moved faster than the actuator
   can (`max_physical_speed_inc_s`, the motor's no-load speed through the screw): the
   encoder, not the rod, jumped.
+- sensor plausibility (firmware/plausibility.py, its docstring has the reasoning):
+  STOP_TORQUE_IMPLAUSIBLE (torque actual off every recent command: runaway),
+  STOP_FROZEN_ENCODER, STOP_STUCK_LOAD_CELL, STOP_LOAD_CELL_MISMATCH (load cell vs the
+  motor torque's force). Sensor faults come before the limits below, which they would
+  otherwise misreport.
 - STOP_OVER_STROKE: a rod outside the hard stroke [hard_min_inc, hard_max_inc].
 - STOP_ROD_SPEED: a rod's velocity estimate beyond `rod_speed_limit_inc_s`.
 - STOP_ROD_FORCE: a rod's load cell beyond `rod_force_limit_dN` (either sign).
+- STOP_FORCE_FIGHT: the posture's residual (firmware/posture_monitor.py: FK on
+  load-cell-corrected lengths) beyond `fight_tolerance_um`: no rigid posture fits the four
+  rods. On the independent plant rods that disagree show up here directly; on the coupled
+  plant the straps turn a disagreement into force, which the correction gives back as a
+  consistent length, so there the residual sees an encoder and a load cell that disagree
+  (an offset, a force step) and the fight itself is bounded by the rod force limit.
+  Default 6 mm: the healthy `rod-exercise` on the independent plant reaches 3.98 mm (its
+  lateral moves are 3.2 mm off any rigid posture by design).
+- STOP_RANGE_OF_MOTION: the posture beyond the range of motion, per axis and combined
+  (sum((angle/limit)^2) > 1, see firmware/posture_monitor.py for why this figure). Defaults:
+  the lumbar norms, axial rotation 30 each side, flexion 60, extension 25, lateral flexion
+  25 each side (ROM_LIMITS_DEG); PAPER_ROM_LIMITS_DEG allows the paper's motion (73).
 While the drives are enabled (`check_enabling`):
 - STOP_DRIVE_FAULT: a fresh statusword shows a drive in FAULT: it faulted, or it refused
   the fault reset of an operator reset because the cause persists. The controller goes
@@ -33,16 +52,47 @@ Limits (`limit`), never latching:
 - soft stroke walls: within `soft_zone_inc` of a hard stroke limit, torque that drives the
   rod further out is scaled down linearly, to zero at the limit; torque back inwards is free.
 
-Reaction: every latched stop is a quick stop of all drives (the controller's STOPPED
-phase), which the drives execute as configured in 0x605A: brake along 0x6085, then disable
-(IEC 60204-1 category 1). Category 0 (immediate torque off) would let the wearer's trunk
-drop, so no hazard here uses it; per-hazard categories come with the next supervisor step.
+Reactions: IEC 60204-1 stop categories, per hazard and per rod (STOP_CATEGORY), carried
+out through the CiA 402 state machine with controlwords only (CATEGORY_CONTROLWORD):
+0 = disable voltage (power stage off at once), 1 = quick stop (the set-up's 0x605A brakes
+along 0x6085, then disables), 2 = halt, controlword bit 8 (the drive stays OPERATION
+ENABLED, brakes along 0x6085 and holds; hostsim/drive/node.py `_drive_power_stage` does so,
+holding with its speed loop at zero, and a system test checks it). The device holds a
+person's trunk: torque off lets the trunk sag onto the wearer (who carries only part of it),
+so category 0 is used only on a drive whose torque or speed can no longer be trusted,
+while the others hold:
+- category 2 for every rod on motion-limit hazards where the drives are healthy and the
+  danger is going further: over-stroke, rod speed, range of motion (holding keeps the
+  trunk where it is; letting go would let gravity carry a flexed trunk further);
+- category 1 for every rod where holding would keep the danger applied or the controller's
+  view is incomplete: rod force (ramp the force off the wearer), force fight (the held
+  rods would keep fighting), load cell stuck or off the torque (a force nobody can see
+  should not be held indefinitely), lost feedback, overrun, a drive fault or a drive out
+  of OPERATION ENABLED (the drives' own reactions then take over, DESIGN.md's default);
+- category 0 on the faulty rod and 2 on the others for a runaway (torque actual off the
+  command: braking through a wrong-signed torque loop would accelerate), a frozen encoder
+  and a position jump (a drive brakes on its own speed from that encoder: nothing to brake
+  on). The three other rods hold the trunk (three rods determine its three angles).
+
+Reset: the operator's reset in STOPPED is refused (the controller counts it in
+`refused_resets` and says so in the stop text) while `cause_persists`: lost feedback
+(stale TPDO1 or heartbeat), rod speed or force beyond its limit, the posture's residual
+beyond the fight tolerance, a load cell still repeating its reading (the monitors keep
+running while stopped, `observe`). Causes seen only in motion (frozen encoder, torque,
+load cell vs torque) or events (jump, overrun, a drive's fault, which the drive's own
+fault reset refuses while it persists) cannot be re-evaluated at rest: the reset is taken
+and the check finds them again within its detection time once the rods move. The way back
+from beyond a limit: a rod stopped beyond its hard stroke, or a posture beyond the range of
+motion, would otherwise never be reset; `accept_reset` records how far beyond it is
+(`stroke_allowance_inc`, `rom_allowance_q30`) and the check then only stops if it goes
+further out, the allowance shrinking as it comes back (a ratchet), while the soft walls
+already refuse outward torque beyond the hard stroke.
 
 Stop codes are small integers (cheap to store and send); `STOP_TEXT` is the table of their
 descriptions and `STOP_EMCY` their EMCY codes (protocol/emcy.py: 0xFF0x from the
 controller's supervisor); the controller composes the operator's text from code, rod and
 details. Units: positions pos_inc, velocities inc/s, force dN (0.1 N), torque in per
-mille of rated torque, time us.
+mille of rated torque, time us, angles urad, lengths um.
 """
 
 from firmware import plausibility
