@@ -79,6 +79,9 @@ class DriveLink:
         self.last_heard_us = 0
         self.heartbeat_us = 0  # arrival of the last heartbeat (or boot-up)
         self.heartbeat_count = 0  # heartbeats so far, modulo 2^30 (a new one changes it)
+        self.velocity_actual_inc_s = 0  # TPDO2 0x606C
+        self.torque_actual_permille = 0  # TPDO2 0x6077
+        self.tpdo2_cycle = -1
         self.sdo_step = 0
         self.sdo_pending = False  # a request is in flight
         self.sdo_sent_us = 0
@@ -158,6 +161,14 @@ class CanopenMaster:
                 return self._ignore(IGNORED_UNKNOWN_NODE)
             return -1
         link = self.drives[rod]
+        if function == ids.TPDO2_BASE:
+            values = pdo.unpack_tpdo2(frame)
+            if values is None:
+                self.rejected_frames += 1
+                return -1
+            link.velocity_actual_inc_s, link.torque_actual_permille, _ = values
+            link.tpdo2_cycle = self.cycle
+            return -1
         if function == ids.HEARTBEAT_BASE:
             state = nmt.parse_heartbeat(frame)
             if state is None:

@@ -72,7 +72,10 @@ def sdo_setup(
     controller's; they watch the controller's heartbeat with `consumer_time_ms`; the
     communication cycle 0x1006 is `cycle_us` (the drives' SYNC loss check counts in it);
     RPDO deadline `rpdo_deadline_ms(cycle_us)`; a lost connection and a quick stop both
-    brake along 0x6085 and then disable; the drive's own torque limit is the controller's.
+    brake along 0x6085 and then hold in QUICK STOP ACTIVE (0x605A = 6): the device holds a
+    person's trunk, and a drive that lost its controller must not drop it; the torque goes
+    off on the controller's disable voltage once the rod is at rest (firmware/supervisor.py,
+    category 1), or through a fault. The drive's own torque limit is the controller's.
     """
     vendor_id, product_code = identity
     return (
@@ -86,7 +89,7 @@ def sdo_setup(
         (0x1016, 1, (controller_node_id << 16) | consumer_time_ms(heartbeat_ms), 0, 4),
         (0x1400, 5, rpdo_deadline_ms(cycle_us), 0, 2),
         (0x6007, 0, _u16(cia402.ABORT_QUICK_STOP), 0, 2),
-        (0x605A, 0, _u16(cia402.QUICK_STOP_RAMP_THEN_DISABLE), 0, 2),
+        (0x605A, 0, _u16(cia402.QUICK_STOP_RAMP_STAY), 0, 2),
         (0x6072, 0, max_torque_permille, 0, 2),
     )
 

@@ -387,7 +387,7 @@ ENTRIES = tuple(
               description="by RPDO only (SDO download refused)"),
         Entry(0x6041, 0, "Statusword", UNSIGNED16, RO, 0, pdo=True),
         Entry(0x605A, 0, "Quick stop option code", INTEGER16, RW,
-              cia402.QUICK_STOP_RAMP_THEN_DISABLE, minimum=0, maximum=6,
+              cia402.QUICK_STOP_RAMP_STAY, minimum=0, maximum=6,
               values=QUICK_STOP_OPTIONS,
               description="0 disable drive; 2 brake along 0x6085, then SWITCH ON DISABLED; "
                           "6 brake along 0x6085 and stay in QUICK STOP ACTIVE (1, 3, 4, 5 "

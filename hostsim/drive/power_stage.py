@@ -9,9 +9,12 @@ real drive run at tens of kHz, far faster than the 500 Hz bus cycle). Units: A, 
 - The bridge cannot apply more than the bus voltage: with back-EMF Ke w and resistance Ra,
   the reachable current lies in [(-Vbus - Ke w) / Ra, (Vbus - Ke w) / Ra]
   (armature inductance is inside the loop's time constant).
-- Modes: TORQUE follows the reference; BRAKE (quick stop and fault reactions) runs a
+- Modes: TORQUE follows the reference; BRAKE (quick stop, halt and fault reactions) runs a
   proportional speed loop on a speed reference that ramps from the speed at the start of
-  braking to zero at the commanded deceleration (0x6085), within the current limit; OFF
+  braking to zero at the commanded deceleration (0x6085), within the current limit, and
+  once the ramp is at zero holds with a PI loop (the integral of the speed error is the
+  angle moved since: `hold_gain_A_per_rad`, its share bounded by the current limit), so a
+  held rod stays where it stopped instead of creeping under a steady load; OFF
   leaves the bridge open: current decays with the loop and the bridge never drives
   against the motor.
 - Polarity (`polarity`, +1; host-side fault injection sets -1, hostsim/faults/): a motor
@@ -42,6 +45,7 @@ class PowerStage:
         self.current_limit_A = params.current_limit_A  # the drive may lower it (0x6073)
         self.polarity = 1  # -1: runaway, the bridge drives the opposite of the reference
         self.brake_speed_ref = 0.0
+        self.hold_angle_rad = 0.0  # BRAKE at rest: angle moved since the ramp reached zero
         self.brake_decel_rad_s2 = 0.0
         self._h_cached = -1.0
         self._decay = 0.0
@@ -60,6 +64,7 @@ class PowerStage:
         if self.mode != BRAKE:
             self.mode = BRAKE
             self.brake_speed_ref = speed_rad_s
+            self.hold_angle_rad = 0.0
         self.brake_decel_rad_s2 = decel_rad_s2
 
     def off(self) -> None:
@@ -79,6 +84,12 @@ class PowerStage:
             self.brake_speed_ref = v_ref
             lim = self.current_limit_A
             ref = self.params.brake_gain_A_s_per_rad * (v_ref - speed_rad_s)
+            if v_ref == 0.0:  # holding: integrate the angle moved, bounded (anti-windup)
+                ki = self.params.hold_gain_A_per_rad
+                bound = lim / ki if ki > 0.0 else 0.0
+                held = self.hold_angle_rad - speed_rad_s * h_s
+                self.hold_angle_rad = max(-bound, min(bound, held))
+                ref += ki * self.hold_angle_rad
             ref = max(-lim, min(lim, ref))
         else:
             ref = self.current_ref_A

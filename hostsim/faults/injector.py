@@ -23,7 +23,7 @@ Units: time integer microseconds; forces N, lengths mm, moments N m as in the sp
 from hostsim.drive import power_stage
 from hostsim.faults.outcome import REST_SPEED_M_S, SAMPLE_US, Outcome
 from hostsim.faults.spec import as_spec
-from protocol import emcy, ids, units
+from protocol import emcy, emcy_names, ids, units
 
 AXIS_VECTORS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 FRAME_RULES = ("drop", "delay", "duplicate", "heartbeat-stop", "sync-loss")
@@ -262,7 +262,7 @@ class FaultInjector:
             by = "controller: %s" % (telemetry["stop_reason"] or "EMCY 0x%04X" % code)
             category = telemetry.get("stop_category")
         else:
-            name = emcy.CODE_NAMES.get(code, "EMCY 0x%04X" % code)
+            name = emcy_names.CODE_NAMES.get(code, "EMCY 0x%04X" % code)
             by = "%s %d: %s" % ("drive" if node in self.drives else "node", node, name)
         for outcome in waiting:
             outcome.detect(now_us, by, code, category)

@@ -88,6 +88,11 @@ class PowerStageParams:
     current_limit_A: float = 3 * 1.74
     # quick-stop braking: gain of the inner speed loop that follows the deceleration ramp
     brake_gain_A_s_per_rad: float = 0.05
+    # ... and, once the ramp has reached zero, its integral gain: the hold is a PI speed loop
+    # (a position hold), so a held rod does not creep under the trunk's weight. 1 A/rad with
+    # the 0.05 A s/rad above: slow pole about 20 rad/s, damping about 2 for the rotor plus the
+    # trunk's reflected inertia (7.5e-6 kg m^2)
+    hold_gain_A_per_rad: float = 1.0
 
 
 @dataclass(frozen=True)

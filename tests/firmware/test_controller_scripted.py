@@ -79,7 +79,8 @@ class ScriptedDrive:
         self.state = cia402.SWITCH_ON_DISABLED
         self.follow = True
         self.fault_persists = False
-        self.position_inc = 80000 + 1000 * node_id
+        # about the neutral posture (271.57 mm), so that the supervisor sees one rigid posture
+        self.position_inc = 873000 + 1000 * node_id
         self.step_inc = 0  # the rod moves this much per SYNC, whatever the torque
         self.answer_sdo = True
         self.sdo_hook = None
@@ -158,7 +159,9 @@ class ScriptedDrive:
         if self.nmt_state != nmt.STATE_OPERATIONAL:
             return []
         sw = statusword_of(self.state)
-        frame = pdo.pack_tpdo1(self.node_id, sw, self.position_inc, 0)
+        # a load cell is never still: +-0.5 N of dither, or the supervisor sees it stuck
+        force_dN = (n * 7 + self.node_id) % 11 - 5
+        frame = pdo.pack_tpdo1(self.node_id, sw, self.position_inc, force_dN)
         if self.tpdo1_hook is not None:
             frame = self.tpdo1_hook(n, frame)
         if frame is None:
@@ -457,7 +460,13 @@ def test_enable_controlwords_follow_each_statusword():
     assert all(not cw & cia402.CW_FAULT_RESET for k, _t, cw, _tq in rig.drives[0].rpdo1 if k >= n)
     assert rig.controller.phase == PHASE_STOPPED
     assert "drive 1 in FAULT while enabling" in rig.controller.stop_reason
-    assert rig.drives[1].controlwords()[-1] == cia402.CONTROLWORD_QUICK_STOP
+    # category 1: quick stop, and once the (resting) rod has shown rest_cycles fresh
+    # samples at rest, disable voltage
+    words = rig.drives[1].controlwords()
+    stop_words = words[words.index(cia402.CONTROLWORD_QUICK_STOP) :]
+    n_quick = stop_words.index(cia402.CONTROLWORD_DISABLE_VOLTAGE)
+    assert set(stop_words[:n_quick]) == {cia402.CONTROLWORD_QUICK_STOP}
+    assert set(stop_words[n_quick:]) == {cia402.CONTROLWORD_DISABLE_VOLTAGE}
     # all four enabled again on their own: still no RUN without the operator's reset
     for drive in rig.drives:
         drive.state = cia402.OPERATION_ENABLED

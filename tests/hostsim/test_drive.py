@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from hostsim.drive import power_stage
 from hostsim.drive.node import Cia402Drive, DriveConfig
 from hostsim.plant.independent import IndependentRodPlant
 from protocol import cia402, emcy, ids, nmt, pdo
@@ -101,8 +102,9 @@ def test_rpdo_timeout_sends_emcy_and_quick_stops():
         states.append(cia402.state_from_statusword(sw))
         emcys += [emcy.parse_emcy(f) for f in frames if f.can_id == ids.emcy_id(1)]
     assert len(emcys) == 1 and emcys[0][0] == emcy.RPDO_TIMEOUT
-    # at rest the quick stop completes at once: SWITCH ON DISABLED (option code 2)
-    assert states[-1] == cia402.SWITCH_ON_DISABLED
+    # at rest the quick stop holds there: QUICK STOP ACTIVE (option code 6, the set-up's)
+    assert states[-1] == cia402.QUICK_STOP_ACTIVE
+    assert drive.stage.mode == power_stage.BRAKE
     assert cia402.OPERATION_ENABLED in states[:2]
 
 

@@ -67,20 +67,29 @@ def test_leaving_operational_while_enabled_quick_stops_and_says_so(command):
     bench.frames += bench.drive.step(t_stop)
     assert emcy.COMMUNICATION in bench.emcy_codes()  # told at once
     assert bench.drive.cia402_state == S.QUICK_STOP_ACTIVE  # 0x6007 = 3
-    # no SYNC from now on: the drive brakes on its own clock and switches off at rest
+    # no SYNC from now on: the drive brakes on its own clock and holds at rest (0x605A = 6)
     bench.idle(t_stop + 500_000)
-    assert bench.drive.cia402_state == S.SWITCH_ON_DISABLED  # 0x605A = 2
-    assert bench.drive.stage.mode == power_stage.OFF
+    assert bench.drive.cia402_state == S.QUICK_STOP_ACTIVE
+    assert bench.drive.stage.mode == power_stage.BRAKE
     assert abs(bench.plant.motor_speed_rad_s(0)) < bench.drive.config.standstill_rad_s
 
 
-def test_quick_stop_completes_without_sync():
-    bench = Bench().enable(1500, 40)
+@pytest.mark.parametrize(
+    "option, state, stage",
+    [
+        (cia402.QUICK_STOP_RAMP_STAY, S.QUICK_STOP_ACTIVE, power_stage.BRAKE),
+        (cia402.QUICK_STOP_RAMP_THEN_DISABLE, S.SWITCH_ON_DISABLED, power_stage.OFF),
+    ],
+    ids=["ramp-and-hold", "ramp-then-disable"],
+)
+def test_quick_stop_completes_without_sync(option, state, stage):
+    bench = Bench(od={(0x605A, 0): option}).enable(1500, 40)
     bench.cycle(0x02)  # quick stop, applied at this SYNC; then the controller falls silent
     assert bench.drive.cia402_state == S.QUICK_STOP_ACTIVE
     bench.idle(bench.t + 500_000)
-    assert bench.drive.cia402_state == S.SWITCH_ON_DISABLED
-    assert bench.drive.stage.mode == power_stage.OFF
+    assert abs(bench.plant.motor_speed_rad_s(0)) < bench.drive.config.standstill_rad_s
+    assert bench.drive.cia402_state == state
+    assert bench.drive.stage.mode == stage
 
 
 # -- frames from unexpected sources ------------------------------------------------------------

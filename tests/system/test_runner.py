@@ -16,7 +16,7 @@ from hostsim import recorder
 from hostsim.canio import LOG_EPOCH_S, FrameLogger, LogWriteError
 from hostsim.runner import LockstepRunner, RunConfig
 from hostsim.scenario import CLEAR_FAULT, INJECT_FAULT, OPERATOR_RESET, Event, rod_exercise
-from protocol import emcy, ids
+from protocol import cia402, emcy, ids
 from protocol.busload import frame_bits_to_eof
 
 
@@ -183,8 +183,8 @@ def test_rpdo_loss_makes_the_drives_quick_stop_and_report(running_runner):
     out = runner.result(1.0).as_dict()
     codes = {(f["source"], f["code"]) for f in out["faults"]}
     assert {("node %d" % n, 0x8250) for n in ids.DRIVE_NODE_IDS} <= codes
-    # the drives brake to standstill and switch off on their own
-    assert all(d.cia402_state == 1 for d in runner.drives)  # SWITCH ON DISABLED
+    # the drives brake to standstill and hold there on their own (0x605A = 6)
+    assert all(d.cia402_state == cia402.QUICK_STOP_ACTIVE for d in runner.drives)
     assert all(abs(runner.plant.motor_speed_rad_s(r)) < 2.0 for r in range(4))
 
 

@@ -118,10 +118,18 @@ def test_a_drive_that_falls_silent_is_stopped_within_the_stale_limit(running_run
         if t >= t_emcy and f.can_id in {ids.rpdo1_id(n) for n in (1, 2, 4)}
     }
     assert quick_stops == {ids.rpdo1_id(n) for n in (1, 2, 4)}
-    for t, f in sent:
-        if t >= t_emcy and f.can_id == ids.rpdo1_id(1):
-            assert f.data[:2] == cia402.CONTROLWORD_QUICK_STOP.to_bytes(2, "little")
-            assert f.data[2:4] == b"\0\0"
+    # category 1: quick stop until rod 1 is seen at rest, then disable voltage, torque 0
+    words = [
+        int.from_bytes(f.data[:2], "little")
+        for t, f in sent
+        if t >= t_emcy and f.can_id == ids.rpdo1_id(1)
+    ]
+    torques = {f.data[2:4] for t, f in sent if t >= t_emcy and f.can_id == ids.rpdo1_id(1)}
+    assert torques == {b"\0\0"}
+    n_quick = words.index(cia402.CONTROLWORD_DISABLE_VOLTAGE)
+    assert n_quick >= 1
+    assert set(words[:n_quick]) == {cia402.CONTROLWORD_QUICK_STOP}
+    assert set(words[n_quick:]) == {cia402.CONTROLWORD_DISABLE_VOLTAGE}
 
 
 def test_one_overrun_is_tolerated_two_in_a_row_stop_with_an_emcy(running_runner):
