@@ -24,7 +24,8 @@ ends up holding the minimal failing case; `replay(folder)` runs it again.
 
 Stable names: the strategies `rod_moves`, `motions`, `plant_parameters`, `fault_specs`,
 `safety_cases`; `SafetyCase`, `MotionSpec`, `RodMovesSpec`, `Session`, `Outcome`,
-`run_case`, `replay`, `check`, `SafetyViolation`; the invariants `rods_within_stroke`,
+`run_case`, `replay`, `check`, `failure_dir`, `SafetyViolation`, the power stage modes
+`STAGE_OFF`, `STAGE_TORQUE`, `STAGE_BRAKE` (Outcome.stage); the invariants `rods_within_stroke`,
 `rod_forces_within`, `faults_detected`, `safe_after_faults`, `no_motion_after_stop`,
 `no_run_while_cause_persists`, `check_all`. The strategies need Hypothesis (the `test`
 extra); the rest does not.
@@ -33,8 +34,18 @@ extra); the rest does not.
 import os
 import re
 
-from hostsim.safety.harness import MotionSpec, Outcome, RodMovesSpec, SafetyCase, Session, replay
-from hostsim.safety.harness import run_case as run_case
+from hostsim.safety.harness import (
+    STAGE_BRAKE,
+    STAGE_OFF,
+    STAGE_TORQUE,
+    MotionSpec,
+    Outcome,
+    RodMovesSpec,
+    SafetyCase,
+    Session,
+    replay,
+    run_case,
+)
 from hostsim.safety.invariants import (
     SafetyViolation,
     check_all,
@@ -48,6 +59,9 @@ from hostsim.safety.invariants import (
 
 # the strategies (_STRATEGIES) are attributes too, loaded on first use
 __all__ = [
+    "STAGE_BRAKE",
+    "STAGE_OFF",
+    "STAGE_TORQUE",
     "MotionSpec",
     "Outcome",
     "RodMovesSpec",

@@ -77,12 +77,20 @@ while the others hold:
   and a position jump (a drive brakes on its own speed from that encoder: nothing to brake
   on). The three other rods hold the trunk (three rods determine its three angles).
 
+Every stop is monitored (`stop_controlword`): a rod that, in its quick stop or halt, gets
+faster than it was at the stop by more than `stop_overspeed_inc_s` (50 mm/s) is not being
+stopped: the drive brakes through a loop that drives it (a runaway the checks above found
+first as something else, e.g. a force fight). Its torque goes off (category 0, for the rest
+of the stop) and the other rods keep their category.
+
 Reset: the operator's reset in STOPPED is refused (the controller counts it in
 `refused_resets` and says so in the stop text) while `cause_persists`: lost feedback
 (stale TPDO1 or heartbeat), rod speed or force beyond its limit, the posture's residual
-beyond the fight tolerance, a load cell still repeating its reading (the monitors keep
-running while stopped, `observe`). Causes seen only in motion (frozen encoder, torque,
-load cell vs torque) or events (jump, overrun, a drive's fault, which the drive's own
+beyond the fight tolerance (after a force fight, and after a position jump: an encoder left
+offset by its jump leaves the lengths fitting no posture), a load cell still repeating its
+reading (the monitors keep running while stopped, `observe`). Causes seen only in motion
+(frozen encoder, torque, load cell vs torque) or events (overrun, a drive's fault, which the
+drive's own
 fault reset refuses while it persists) cannot be re-evaluated at rest: the reset is taken
 and the check finds them again within its detection time once the rods move. The way back
 from beyond a limit: a rod stopped beyond its hard stroke, or a posture beyond the range of
@@ -228,6 +236,8 @@ LOAD_CELL_SAMPLES = 2
 # category 1: a rod counts as stopped after 5 fresh samples (10 ms) at or below 1 mm/s
 REST_SPEED_UM_S = 1000
 REST_CYCLES = 5
+# a stopping rod that gets 50 mm/s faster than it was at the stop is not stopping: torque off
+STOP_OVERSPEED_UM_S = 50000
 
 
 def deg_to_urad(deg):
@@ -267,6 +277,7 @@ class SupervisorConfig:
         geometry=DEFAULT_GEOMETRY,
         rest_speed_inc_s=None,
         rest_cycles=REST_CYCLES,
+        stop_overspeed_inc_s=None,
     ):
         if not 0 <= torque_limit_permille <= 32767:
             raise ValueError("torque_limit_permille must be 0..32767")
@@ -308,6 +319,11 @@ class SupervisorConfig:
             raise ValueError("rest speed and rest cycles must be positive")
         self.rest_speed_inc_s = rest_speed_inc_s
         self.rest_cycles = rest_cycles
+        if stop_overspeed_inc_s is None:
+            stop_overspeed_inc_s = um_to_inc(STOP_OVERSPEED_UM_S)
+        if stop_overspeed_inc_s <= 0:
+            raise ValueError("stop_overspeed_inc_s must be positive")
+        self.stop_overspeed_inc_s = stop_overspeed_inc_s
         if rom_limits_urad is None:
             rom_limits_urad = tuple(deg_to_urad(d) for d in ROM_LIMITS_DEG)
         if frozen_speed_inc_s is None:
@@ -340,6 +356,7 @@ class Supervisor:
         self.limited = [False] * N
         self.walled = [False] * N
         self.latches = 0  # stops latched since start (the controller sends one EMCY each)
+        self.escalations = 0  # rods whose stop monitoring switched their torque off
         self.posture = PostureMonitor(
             config.geometry, config.rom_limits_urad, config.strap_N_m, config.fk_iterations
         )
@@ -358,6 +375,7 @@ class Supervisor:
         self.stop_rod = -1
         self.rest_count = [0] * N  # category 1: fresh samples at rest in a row, per rod
         self.released = [False] * N  # category 1: at rest, torque off (disable voltage)
+        self.stop_speed = [-1] * N  # |velocity| at the first fresh sample of the stop, inc/s
 
     def restart(self):
         """A run starts or resumes: the monitors start from what they see next."""
@@ -384,6 +402,18 @@ class Supervisor:
         controller's word, once the rod has stopped. Without meas (no evidence of rest) the
         quick stop stays."""
         category = self.categories[rod]
+        if meas is not None and category != CAT_TORQUE_OFF and meas.fresh[rod]:
+            # the stop is monitored: a rod that gets faster than it was at the stop by more
+            # than stop_overspeed_inc_s is not being stopped (a runaway brakes through its own
+            # wrong-signed loop): torque off, category 0, for the rest of the stop
+            speed = meas.velocity_inc_s[rod]
+            speed = -speed if speed < 0 else speed
+            if self.stop_speed[rod] < 0:
+                self.stop_speed[rod] = speed
+            elif speed > self.stop_speed[rod] + self.config.stop_overspeed_inc_s:
+                self.categories[rod] = CAT_TORQUE_OFF
+                self.escalations += 1
+                return CATEGORY_CONTROLWORD[CAT_TORQUE_OFF]
         if category != CAT_CONTROLLED_OFF:
             return CATEGORY_CONTROLWORD[category]
         if meas is not None and not self.released[rod]:
@@ -503,7 +533,8 @@ class Supervisor:
                 if _above(meas.force_dN[r], c.rod_force_limit_dN):
                     return True
             return False
-        if code == STOP_FORCE_FIGHT:
+        if code in (STOP_FORCE_FIGHT, STOP_SENSOR_JUMP):
+            # a jump that left the encoder offset leaves the lengths fitting no posture
             return self.posture.residual_um > c.fight_tolerance_um
         if code == STOP_STUCK_LOAD_CELL:
             return self.plausibility.same_force[rod] >= c.stuck_cycles

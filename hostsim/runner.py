@@ -159,6 +159,13 @@ class LockstepRunner:
         """Every delivered frame also goes to listener(frame, now_us, sender_port)."""
         self.listeners.append(listener)
 
+    def inject(self, spec) -> None:
+        """Add a fault spec (text or FaultSpec) starting at or after now, while running."""
+        if self.faults is None:
+            self.faults = FaultInjector((), self)
+            self.add_probe(self.faults)
+        self.faults.add(spec)
+
     # -- fault injection's hooks (hostsim/faults/injector.py) ----------------------------
     def unpower(self, port: int) -> None:
         """The node at port goes dark: it no longer receives, steps or sends."""

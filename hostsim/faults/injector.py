@@ -96,6 +96,27 @@ class FaultInjector:
         self._sample_us = None  # next plant sample, from the first injection on
         self.due_us = self._events[0][0] if self._events else None
 
+    def add(self, spec) -> None:
+        """Schedule one more fault, at or after the runner's present time (stateful tests
+        inject as they go; a run given the same specs from the start is the same run)."""
+        (spec,) = parse_specs([spec])
+        if spec.t_us < self.runner.now_us:
+            now = self.runner.now_us
+            raise ValueError("fault spec %r starts before now (%d us)" % (spec.text, now))
+        self._check_fits(spec)
+        from hostsim.system import RandomStreams
+
+        i = len(self.specs)
+        self.specs = tuple(self.specs) + (spec,)
+        self._rngs.append(RandomStreams(self.runner.config.seed).rng("faults.%d" % i))
+        self.outcomes.append(Outcome(spec))
+        new = [(spec.t_us, 1, True, i)]
+        if spec.end_us is not None and spec.kind not in ("overrun",):
+            new.append((spec.end_us, 0, False, i))
+        rest = sorted(self._events[self._next_event :] + new, key=lambda e: (e[0], e[1], e[3]))
+        self._events = self._events[: self._next_event] + rest
+        self._update_due()
+
     def _check_fits(self, spec) -> None:
         if spec.kind == "push-trunk" and not hasattr(self.plant, "set_external_moment"):
             raise ValueError(

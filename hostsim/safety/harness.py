@@ -290,6 +290,7 @@ class Session:
         self.tape = _FrameTape()
         self.runner.add_probe(self.tape)
         self.resets_pressed: list[float] = []
+        self.injected_specs: list[str] = []
         events = sorted(self.runner.scenario.events, key=lambda e: e.time_s)
         self._events = [(int(round(e.time_s * 1e6)), e) for e in events]
         self._rows: list = []
@@ -339,12 +340,26 @@ class Session:
         self.runner.controller.request_reset()
         self.resets_pressed.append(self.now_s)
 
+    def inject(self, spec: str) -> str:
+        """Inject a fault now: spec without its time (`encoder-freeze:2`, `push:1+200ms:300N`)
+        or with one at or after now. Returns the spec as scheduled (with its time), which the
+        outcome's case lists, so that a saved case replays it."""
+        from hostsim.faults import format_time_us, parse_spec
+
+        if "@" not in spec:
+            spec = _with_time(spec, format_time_us(self._t_us))
+        text = parse_spec(spec).text
+        self.runner.inject(text)
+        self.injected_specs.append(text)
+        return text
+
     def outcome(self) -> Outcome:
         rows = self._rows
         case = self.case
-        if self.resets_pressed:
+        if self.resets_pressed or self.injected_specs:
             resets = tuple(sorted(case.resets + tuple(self.resets_pressed)))
-            case = dataclasses.replace(case, resets=resets, duration_s=self.now_s)
+            faults = case.faults + tuple(self.injected_specs)
+            case = dataclasses.replace(case, resets=resets, faults=faults, duration_s=self.now_s)
         return Outcome(
             case=case,
             t_s=np.array([r[0] for r in rows]),
@@ -357,6 +372,27 @@ class Session:
             result=self.runner.result(self._wall_s).as_dict(),
             frames=list(self.tape.frames),
         )
+
+
+def _with_time(spec: str, time_text: str) -> str:
+    """KIND[:TARGET][+DURATION][:VALUE] -> KIND[:TARGET]@TIME[+DURATION][:VALUE]."""
+    if "+" in spec:
+        head, tail = spec.split("+", 1)
+        return "%s@%s+%s" % (head, time_text, tail)
+    parts = spec.split(":")
+    kind = parts[0]
+    rest = parts[1:]
+    target = []
+    if rest and not _is_value(rest[0]):
+        target = [rest.pop(0)]
+    head = ":".join([kind] + target)
+    return head + "@" + time_text + "".join(":" + v for v in rest)
+
+
+def _is_value(text: str) -> bool:
+    """A spec field that is a value (a number with an optional unit), not a target; targets
+    are a drive number alone, `controller`, a CAN id 0x... or an axis."""
+    return not (text in ("1", "2", "3", "4", "controller", "x", "y", "z") or text[:2] == "0x")
 
 
 def run_case(case: SafetyCase) -> Outcome:

@@ -51,7 +51,10 @@ REACTION_S = 3 * units.DEFAULT_CYCLE_US * 1e-6
 STOPPING_MARGIN_MM = SPEED_LIMIT_MM_S * REACTION_S + SPEED_LIMIT_MM_S**2 / (
     2 * _quick_stop_decel_mm_s2()
 )
-REACTION_MARGIN_N = 150.0
+# the drives' own rod force trip (0x2011, 800 N) is the backstop when a force rises faster
+# than the supervisor's cycle can see it (a frozen encoder on the stiff independent plant
+# reaches 790 N in 4 ms): the margin is what lies between the two limits
+REACTION_MARGIN_N = 300.0
 
 DEFAULT_DETECTION_BOUND_S = 0.150
 DEFAULT_SAFE_BOUND_S = 0.500

@@ -6,8 +6,9 @@ descriptions (hostsim/safety/harness.py), so a failing example is a case that ca
 and replayed, and Hypothesis shrinks it towards fewer moves, smaller amplitudes, earlier and
 shorter faults.
 
-- `rod_moves(beyond_mm, max_moves)`: minimum-jerk moves per rod, targets up to beyond_mm
-  outside the 165..335 mm stroke, move times 0.15..1 s (up to several times the speed limit).
+- `rod_moves(beyond_mm, max_moves, move_s)`: minimum-jerk moves per rod, targets up to
+  beyond_mm outside the 165..335 mm stroke, move times move_s (default 0.15..1 s: up to
+  several times the speed limit; a few seconds: slow enough to reach the stroke limits).
 - `motions(max_fraction)`: posture exercises of the paper's shape with amplitudes up to
   max_fraction of the lumbar norms (flexion 60, extension 25, lateral 25, rotation 30 deg);
   beyond 1.0 they leave the range of motion.
@@ -38,10 +39,13 @@ def _times(lo: float, hi: float, step: float = 0.001):
     return st.integers(n_lo, n_hi).map(lambda n: round(n * step, 6))
 
 
-def rod_moves(beyond_mm: float = 20.0, max_moves: int = 3):
+def rod_moves(beyond_mm: float = 20.0, max_moves: int = 3, move_s=(0.15, 1.0)):
+    """Per rod 1..max_moves minimum-jerk moves of move_s[0]..move_s[1] s each (on a 50 ms
+    grid) to targets up to beyond_mm outside the stroke. Short moves are faster than the
+    speed limit; moves of a few seconds stay below it and test the stroke limits alone."""
     lo = STROKE_MIN_MM - beyond_mm
     hi = STROKE_MAX_MM + beyond_mm
-    move = st.tuples(_times(0.15, 1.0, 0.05), st.integers(int(lo), int(hi)).map(float))
+    move = st.tuples(_times(move_s[0], move_s[1], 0.05), st.integers(int(lo), int(hi)).map(float))
     rod = st.lists(move, min_size=1, max_size=max_moves).map(tuple)
     return st.tuples(rod, rod, rod, rod).map(RodMovesSpec)
 
@@ -85,11 +89,14 @@ def fault_specs(
     max_force_N: float = 400.0,
     max_moment_Nm: float = 40.0,
     max_jump_mm: float = 20.0,
+    min_jump_mm: float = 1.0,
 ):
     """One fault spec string of a kind of `kinds` (default: every kind), canonical as
     hostsim.faults.parse_spec writes it. Forces and moments are bounded (default 400 N,
     40 N m: what the drives can hold against; beyond that an external push moves a held rod
-    and no controller can prevent it)."""
+    and no controller can prevent it). Encoder jumps are min_jump_mm..max_jump_mm either way
+    (a jump below the force-fight tolerance, 6 mm, leaves an offset the supervisor cannot
+    tell from the rod's own position once it has stopped: see docs/safety.md)."""
     from hostsim import faults
 
     names = sorted(faults.KINDS) if kinds is None else list(kinds)
@@ -97,12 +104,13 @@ def fault_specs(
         if name not in faults.KINDS:
             raise ValueError("unknown fault kind %r: use one of %s" % (name, sorted(faults.KINDS)))
     bounds = {"N": max_force_N, "Nm": max_moment_Nm, "mm": max_jump_mm}
+    lows = {"N": 10, "Nm": 1, "mm": max(1, int(round(min_jump_mm)))}
     return st.sampled_from(names).flatmap(
-        lambda name: _spec(faults.KINDS[name], start_s, max_duration_s, bounds)
+        lambda name: _spec(faults.KINDS[name], start_s, max_duration_s, bounds, lows)
     )
 
 
-def _spec(kind, start_s, max_duration_s, bounds):
+def _spec(kind, start_s, max_duration_s, bounds, lows):
     from hostsim import faults
     from hostsim.faults import kinds as k
 
@@ -135,9 +143,9 @@ def _spec(kind, start_s, max_duration_s, bounds):
     values = {
         k.PROBABILITY: st.one_of(st.none(), st.integers(1, 10).map(lambda n: "%g" % (n / 10))),
         k.TIME_US: st.integers(1, 20).map(lambda n: "%dms" % n),
-        k.FORCE_N: magnitude("N", 10),
-        k.MOMENT_NM: magnitude("Nm", 1),
-        k.LENGTH_MM: magnitude("mm", 1),
+        k.FORCE_N: magnitude("N", lows["N"]),
+        k.MOMENT_NM: magnitude("Nm", lows["Nm"]),
+        k.LENGTH_MM: magnitude("mm", lows["mm"]),
     }
     value = values.get(kind.value, st.none())
 

@@ -455,6 +455,27 @@ def test_category_1_switches_the_torque_off_only_once_the_rod_is_seen_at_rest():
     assert sup.released == [False] * 4
 
 
+def test_a_stop_that_does_not_slow_a_rod_down_switches_its_torque_off():
+    sup = Supervisor(SupervisorConfig(3000))
+    c = sup.config
+    meas = healthy()
+    meas.position_inc[1] = c.hard_max_inc + 1
+    assert sup.check(meas) == STOP_OVER_STROKE  # category 2 for all: halt
+    halt = cia402.CONTROLWORD_ENABLE_OPERATION | cia402.CW_HALT
+    meas.velocity_inc_s = [10_000, -10_000, 0, 0]  # speeds at the stop
+    assert [sup.stop_controlword(r, meas) for r in range(4)] == [halt] * 4
+    meas.velocity_inc_s = [10_000 + c.stop_overspeed_inc_s, -10_001 - c.stop_overspeed_inc_s, 0, 0]
+    assert [sup.stop_controlword(r, meas) for r in range(4)] == [
+        halt,
+        cia402.CONTROLWORD_DISABLE_VOLTAGE,
+        halt,
+        halt,
+    ]
+    meas.velocity_inc_s = [0] * 4
+    assert sup.stop_controlword(1, meas) == cia402.CONTROLWORD_DISABLE_VOLTAGE  # it stays off
+    assert sup.categories == [2, 0, 2, 2] and sup.escalations == 1
+
+
 def test_a_reset_is_refused_while_the_cause_persists():
     sup = Supervisor(SupervisorConfig(3000))
     meas = healthy()
