@@ -36,6 +36,19 @@ def parse_specs(items) -> tuple:
     return tuple(as_spec(item) for item in items or ())
 
 
+def _schedule(spec, i: int) -> list:
+    """The schedule's events of spec number i: (time, order, start?, index); an overrun
+    (held back for its value) has no end event."""
+    events = [(spec.t_us, 1, True, i)]
+    if spec.end_us is not None and spec.kind not in ("overrun",):
+        events.append((spec.end_us, 0, False, i))
+    return events
+
+
+def _event_order(event):
+    return (event[0], event[1], event[3])  # starts before ends at one instant, then by spec
+
+
 class _FrameRule:
     """Which frames a spec matches (sender port and/or CAN id) and what it does to them."""
 
@@ -88,10 +101,8 @@ class FaultInjector:
         self._events = []
         for i, spec in enumerate(self.specs):
             self._check_fits(spec)
-            self._events.append((spec.t_us, 1, True, i))
-            if spec.end_us is not None and spec.kind not in ("overrun",):
-                self._events.append((spec.end_us, 0, False, i))
-        self._events.sort(key=lambda e: (e[0], e[1], e[3]))
+            self._events += _schedule(spec, i)
+        self._events.sort(key=_event_order)
         self._next_event = 0
         self._sample_us = None  # next plant sample, from the first injection on
         self.due_us = self._events[0][0] if self._events else None
@@ -110,10 +121,7 @@ class FaultInjector:
         self.specs = tuple(self.specs) + (spec,)
         self._rngs.append(RandomStreams(self.runner.config.seed).rng("faults.%d" % i))
         self.outcomes.append(Outcome(spec))
-        new = [(spec.t_us, 1, True, i)]
-        if spec.end_us is not None and spec.kind not in ("overrun",):
-            new.append((spec.end_us, 0, False, i))
-        rest = sorted(self._events[self._next_event :] + new, key=lambda e: (e[0], e[1], e[3]))
+        rest = sorted(self._events[self._next_event :] + _schedule(spec, i), key=_event_order)
         self._events = self._events[: self._next_event] + rest
         self._update_due()
 

@@ -28,6 +28,7 @@ import numpy as np
 
 from firmware import supervisor
 from hostsim.drive import power_stage
+from hostsim.faults import parse_spec
 from protocol import od, units
 
 
@@ -98,7 +99,7 @@ def rod_forces_within(
 
 
 def _kind(record: dict) -> str:
-    return record["spec"].split("@", 1)[0].split(":", 1)[0]
+    return parse_spec(record["spec"]).kind
 
 
 def _phase_at(outcome, t_s: float) -> str:
@@ -220,8 +221,6 @@ def no_motion_after_stop(
 
 def _cause_interval(record: dict, end_s: float):
     """(start, end) of the injected fault's cause, from its spec (end: the run's end)."""
-    from hostsim.faults import parse_spec
-
     spec = parse_spec(record["spec"])
     start = spec.t_us * 1e-6
     if spec.duration_us is None:

@@ -18,6 +18,27 @@ from hostsim.scenario import LUMBAR_RAMP_US, lumbar, rod_exercise
 MICROPYTHON = shutil.which("micropython")
 
 
+def replay_on_micropython(tmp_path, spec):
+    """Run tests/mpy_controller_replay.py on a recorded spec under MicroPython; its outputs."""
+    path = tmp_path / "events.json"
+    path.write_text(json.dumps(spec))
+    proc = subprocess.run(
+        [
+            MICROPYTHON,
+            "-X",
+            "heapsize=64M",
+            str(ROOT / "tests" / "mpy_controller_replay.py"),
+            str(ROOT),
+            str(path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
+
+
 def _record(scenario, duration_s):
     runner = LockstepRunner(scenario, RunConfig(duration_s=duration_s, seed=5))
     ctrl = runner.controller
@@ -68,23 +89,7 @@ def _record(scenario, duration_s):
 def test_controller_replay_is_bit_exact_on_micropython(tmp_path, scenario):
     spec, outputs = _record(scenario(), 1.0)
     assert outputs[-1][1] == 2  # the recording reached RUN
-    path = tmp_path / "events.json"
-    path.write_text(json.dumps(spec))
-    proc = subprocess.run(
-        [
-            MICROPYTHON,
-            "-X",
-            "heapsize=64M",
-            str(ROOT / "tests" / "mpy_controller_replay.py"),
-            str(ROOT),
-            str(path),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=240,
-    )
-    assert proc.returncode == 0, proc.stderr
-    replayed = json.loads(proc.stdout)
+    replayed = replay_on_micropython(tmp_path, spec)
     assert len(replayed) == len(outputs)
     for i, (a, b) in enumerate(zip(outputs, replayed, strict=True)):
         assert a == b, f"step {i} differs"

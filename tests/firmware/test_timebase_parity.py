@@ -3,13 +3,9 @@ a recorded controller run replayed there with its clock just before a wrap gives
 frames, bit for bit, as the run itself (the controller is blind to where its timer starts).
 """
 
-import json
-import subprocess
-
 import pytest
 from mpy_parity import assert_parity
-from repo_paths import ROOT
-from test_controller_parity import MICROPYTHON, _record
+from test_controller_parity import MICROPYTHON, _record, replay_on_micropython
 
 from hostsim.scenario import rod_exercise
 
@@ -33,22 +29,6 @@ def test_a_replay_across_the_wrap_on_micropython_gives_the_recorded_frames(tmp_p
     offset = edge - 300_000  # the replayed controller's timer wraps 0.3 s into the run
     for event in spec["events"]:
         event[1] += offset
-    path = tmp_path / "events.json"
-    path.write_text(json.dumps(spec))
-    proc = subprocess.run(
-        [
-            MICROPYTHON,
-            "-X",
-            "heapsize=64M",
-            str(ROOT / "tests" / "mpy_controller_replay.py"),
-            str(ROOT),
-            str(path),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=240,
-    )
-    assert proc.returncode == 0, proc.stderr
-    replayed = json.loads(proc.stdout)
+    replayed = replay_on_micropython(tmp_path, spec)
     assert outputs[-1][1] == 2  # the recording reached RUN
     assert replayed == outputs

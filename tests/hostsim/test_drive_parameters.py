@@ -255,14 +255,23 @@ def test_heartbeat_consumer_0x1016():
     assert emcy.HEARTBEAT_ERROR in bench.emcy_codes()
 
 
+def _heartbeats(bench, for_us):
+    """Step the drive on its own timers for for_us; the times of its heartbeats."""
+    t_end = bench.t + for_us
+    beats = []
+    while bench.t < t_end:
+        due = bench.drive.next_step_us()
+        if due is None:
+            break
+        bench.t = due
+        beats += [bench.t for f in bench.drive.step(bench.t) if f.can_id == ids.heartbeat_id(1)]
+    return beats
+
+
 def test_producer_heartbeat_0x1017():
     bench = Bench()
     assert bench.write(0x1017, 0, 20) == 0
-    t0 = bench.t
-    beats = []
-    while bench.t < t0 + 100_000:
-        bench.t = bench.drive.next_step_us()
-        beats += [bench.t for f in bench.drive.step(bench.t) if f.can_id == ids.heartbeat_id(1)]
+    beats = _heartbeats(bench, 100_000)
     assert [b - a for a, b in zip(beats, beats[1:], strict=False)] == [20_000] * (len(beats) - 1)
     assert len(beats) >= 4
 
@@ -270,15 +279,7 @@ def test_producer_heartbeat_0x1017():
 def test_producer_heartbeat_0_is_off():
     bench = Bench()
     assert bench.write(0x1017, 0, 0) == 0
-    t0 = bench.t
-    beats = []
-    while bench.t < t0 + 300_000:
-        due = bench.drive.next_step_us()
-        if due is None:
-            break
-        bench.t = due
-        beats += [bench.t for f in bench.drive.step(bench.t) if f.can_id == ids.heartbeat_id(1)]
-    assert beats == []
+    assert _heartbeats(bench, 300_000) == []
 
 
 def test_communication_cycle_0x1006_sets_the_sync_loss_time():
