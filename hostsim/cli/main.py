@@ -9,6 +9,7 @@
     exohil firmware build -o DIR
     exohil scenarios [--json]
     exohil faults [--json]                   (run --fault SPEC, repeatable: docs/faults.md)
+    exohil check TRACE [--nodes 1-4] [--json] [--report FILE.md]   (docs/check.md)
 
 Exit status (docs/cli.md): 0 ok; 1 the command ran but its result failed a check (a run
 that never tracked, ended FAILED or STOPPED unasked, or left the stroke; fk lengths that no
@@ -30,6 +31,7 @@ import sys
 
 from hostsim.cli import args as cli_args
 from hostsim.cli import budget as cli_budget
+from hostsim.cli import check as cli_check
 from hostsim.cli import dump as cli_dump
 from hostsim.cli import faults as cli_faults
 from hostsim.cli import firmware as cli_firmware
@@ -211,6 +213,7 @@ def build_parser() -> OneLineParser:
     cli_plot.register(sub)
     cli_scenarios.register(sub)
     cli_faults.register(sub)
+    cli_check.register(sub)
     return parser
 
 
