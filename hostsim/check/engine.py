@@ -127,6 +127,14 @@ class Checker:
                 f"{fr.KIND_NAMES[kind]} of {length} bytes",
                 f"{msg.dlc} bytes",
             )
+            # a malformed PDO still came when it came: the timing rules see it, the rules
+            # of its contents cannot
+            if kind == fr.TPDO1:
+                self.cyclic.tpdo1(t, can_id, node_id)
+            elif kind == fr.TPDO2:
+                self.cyclic.tpdo2(t, can_id, node_id)
+            elif kind == fr.RPDO1:
+                self.cyclic.rpdo1(t, node_id)
             return
         self._dispatch(t, can_id, kind, node_id, data)
 

@@ -93,6 +93,8 @@ class HeartbeatRules:
                 gap = t_end - producer.reference
                 if gap > period_us + period_us // TOLERANCE_DEN:
                     self._interval(t_end, can_id, node_id, gap, period_us, at_end=True)
+                if node_id == self.net.controller_id:
+                    self._consumer(t_end, can_id, gap)
 
 
 class SyncStats:
@@ -289,6 +291,18 @@ class SyncPdoRules:
         c.rpdo1_started = True
 
     def finish(self, t_end):
+        if self.last_sync is not None:
+            gap = t_end - self.last_sync
+            cycle = self.net.cycle_us
+            if gap > cycle + cycle // TOLERANCE_DEN:
+                self.f.check("SYNC-PERIOD")
+                self.f.violate(
+                    t_end,
+                    "SYNC-PERIOD",
+                    0x080,
+                    f"SYNC every {cycle} us +-{cycle // TOLERANCE_DEN} (0x1006)",
+                    f"none for the last {gap} us of the trace",
+                )
         for node_id, c in self.cyclic.items():
             if c.tpdo1_due is not None and t_end - c.tpdo1_due > contract.TPDO1_DEADLINE_US:
                 self._tpdo1_missing(t_end, node_id, c.tpdo1_due)

@@ -2,8 +2,9 @@
 
 `open_trace(path)` returns a `Trace`: iterate it for (time_us, can.Message), time from
 the first frame's timestamp, integer microseconds. Formats are python-can's by suffix
-(.log candump, .asc, .blf, .trc, .csv; .gz of a text one). A file python-can cannot open
-or parse raises TraceError (the CLI's exit status 2).
+(.log candump, .asc, .blf, .trc, .csv; .gz of a text one; .mf4 where asammdf is
+installed, read in chunks of 1000 records). A file python-can cannot open or parse raises
+TraceError (the CLI's exit status 2).
 
 Whether the file was cut off is judged before reading (`Trace.truncated`, the TRACE-WHOLE
 rule): a text log must end in a newline (its last record is otherwise dropped, so that a
@@ -17,7 +18,7 @@ import os
 
 import can
 
-SUFFIXES = (".log", ".asc", ".blf", ".trc", ".csv")
+SUFFIXES = (".log", ".asc", ".blf", ".trc", ".csv", ".mf4")
 _TEXT = (".log", ".asc", ".trc", ".csv")
 _READERS = {
     ".log": can.CanutilsLogReader,
@@ -25,6 +26,7 @@ _READERS = {
     ".blf": can.BLFReader,
     ".trc": can.TRCReader,
     ".csv": can.CSVReader,
+    ".mf4": None,  # python-can's MF4Reader, imported when used (it needs asammdf)
 }
 
 
@@ -80,7 +82,7 @@ class Trace:
         if suffix not in _READERS:
             raise TraceError(
                 f"cannot read {path!r}: not a trace python-can reads by its name "
-                "(.log, .asc, .blf, .trc, .csv)"
+                "(.log, .asc, .blf, .trc, .csv, .mf4)"
             )
         if not os.path.isfile(path):
             raise TraceError(f"cannot read {path!r}: no such file")
@@ -113,6 +115,10 @@ class Trace:
             raw = _Prefix(open(path, "rb"), whole)  # noqa: SIM115 (closed by close())
             self._file = io.TextIOWrapper(io.BufferedReader(raw), encoding="latin-1")
             return _READERS[suffix](self._file)
+        if suffix == ".mf4":
+            from can.io.mf4 import MF4Reader  # needs asammdf (python-can[mf4])
+
+            return MF4Reader(path)
         reader = can.BLFReader(path)
         if reader.file_size and reader.file_size > self.bytes:
             self.truncated = f"{self.bytes} of the {reader.file_size} bytes its header gives"
