@@ -9,11 +9,12 @@ must be found by exactly the rule that names it.
 import gzip
 import json
 import shutil
+from pathlib import Path
 
 import can
 import pytest
 
-from hostsim.canio import FrameLogger, LOG_EPOCH_S
+from hostsim.canio import LOG_EPOCH_S, FrameLogger
 from hostsim.check.engine import Checker, check_trace
 from hostsim.check.trace import TraceError
 from hostsim.cli import main as cli
@@ -118,9 +119,7 @@ def _wrong_error_register(frames):
 
 
 def _slow_quick_stop(frames):
-    qs = _find(
-        frames, ids.rpdo1_id(1), 0, lambda m: m.data[0] == cia402.CONTROLWORD_QUICK_STOP
-    )
+    qs = _find(frames, ids.rpdo1_id(1), 0, lambda m: m.data[0] == cia402.CONTROLWORD_QUICK_STOP)
     t_qs = frames[qs][0]
     for t, m in frames:
         if m.arbitration_id == ids.tpdo1_id(1) and t_qs < t < t_qs + 10000:
@@ -218,7 +217,7 @@ def _fields(m):
 @pytest.mark.parametrize("fmt", ("log", "asc", "blf", "trc", "csv"))
 def test_a_truncated_file_is_found_by_trace_whole_alone(tmp_path, fmt):
     (path,) = [p for p in _write_all(tmp_path, "boot", 0.15) if p.endswith("." + fmt)]
-    data = open(path, "rb").read()
+    data = Path(path).read_bytes()
     cut = tmp_path / ("cut." + fmt)
     cut.write_bytes(data[: len(data) * 2 // 3 + 5])  # mid-record
     result = check_trace(str(cut))
