@@ -251,3 +251,26 @@ def rule_table_markdown() -> str:
             f"| `{rule.id}` | {rule.family} | {rule.side} | {rule.source} | {rule.description} |"
         )
     return "\n".join(lines) + "\n"
+
+
+TABLE_START = "<!-- rule table: generated from hostsim/check/rules.py"
+TABLE_END = "<!-- end of rule table -->"
+
+
+def with_rule_table(page: str) -> str:
+    """The page with the text between its rule-table markers replaced by the table."""
+    head, start, rest = page.partition(TABLE_START)
+    marker_line, newline, rest = rest.partition("\n")
+    _old, end, tail = rest.partition(TABLE_END)
+    if not (start and newline and end):
+        raise ValueError("the page has no rule-table markers")
+    return head + start + marker_line + newline + rule_table_markdown() + end + tail
+
+
+if __name__ == "__main__":  # python3 -m hostsim.check.rules docs/check.md: regenerate the table
+    import sys
+
+    with open(sys.argv[1], encoding="utf-8") as f:
+        text = f.read()
+    with open(sys.argv[1], "w", encoding="utf-8") as f:
+        f.write(with_rule_table(text))
