@@ -10,6 +10,7 @@
     exohil scenarios [--json]
     exohil faults [--json]                   (run --fault SPEC, repeatable: docs/faults.md)
     exohil check TRACE [--nodes 1-4] [--json] [--report FILE.md]   (docs/check.md)
+    exohil replay TRACE --as controller|drives [--json]            (docs/check.md)
 
 Exit status (docs/cli.md): 0 ok; 1 the command ran but its result failed a check (a run
 that never tracked, ended FAILED or STOPPED unasked, or left the stroke; fk lengths that no
@@ -39,6 +40,7 @@ from hostsim.cli import geometry as cli_geometry
 from hostsim.cli import output as cli_output
 from hostsim.cli import plot as cli_plot
 from hostsim.cli import protocol as cli_protocol
+from hostsim.cli import replay as cli_replay
 from hostsim.cli import scenarios as cli_scenarios
 from hostsim.cli import verdict as cli_verdict
 from hostsim.plant.coupled import CoupledParams, StrapParams, TrunkParams
@@ -214,6 +216,7 @@ def build_parser() -> OneLineParser:
     cli_scenarios.register(sub)
     cli_faults.register(sub)
     cli_check.register(sub)
+    cli_replay.register(sub)
     return parser
 
 
