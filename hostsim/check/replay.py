@@ -241,6 +241,9 @@ def replay(path, as_side, seed=0):
     trace = open_trace(path)
     messages, offset = _aligned(trace)
     runner = LockstepRunner(SCENARIOS["nominal"](), RunConfig(duration_s=1.0, seed=seed))
+    # the run's per-cycle recorder grows with the run; a replay needs none of it
+    runner.listeners.remove(runner.recorder.on_frame)
+    runner.control_probes.clear()
     recorded = Events(as_side)
     ours = Events(as_side)
     node = ReplayNode(messages, replayed, offset, runner.bus, recorded)
