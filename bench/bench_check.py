@@ -5,8 +5,9 @@
 Writes (once; an existing --trace file is reused) a lumbar run long enough for N frames
 (about 4730 frames per simulated second: SYNC, 4 TPDO1, 4 RPDO1, TPDO2 every 10th cycle,
 heartbeats), then checks it in a child process per size, N/10 and N frames, and prints
-wall seconds, frames per second and the child's peak resident memory: equal peaks for
-both sizes are the constant-memory claim. Speed is measured here, never asserted in tests.
+wall and CPU seconds, frames per CPU second and the child's peak resident memory: equal
+peaks for both sizes are the constant-memory claim (python-can's import alone holds most
+of it). Speed is measured here, never asserted in tests.
 """
 
 import argparse
@@ -23,10 +24,12 @@ _CHILD = """
 import resource, sys, time
 from hostsim.check.engine import check_trace
 t = time.perf_counter()
+cpu = time.process_time()
 r = check_trace(sys.argv[1])
 wall = time.perf_counter() - t
+cpu = time.process_time() - cpu
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(r.frames, wall, peak, r.findings.total)
+print(r.frames, wall, cpu, peak, r.findings.total)
 """
 
 
@@ -66,7 +69,7 @@ def measure(path: str) -> tuple:
         cwd=root,
         check=True,
     ).stdout.split()
-    return int(out[0]), float(out[1]), int(out[2]), int(out[3])
+    return int(out[0]), float(out[1]), float(out[2]), int(out[3]), int(out[4])
 
 
 def main() -> None:
@@ -80,10 +83,11 @@ def main() -> None:
     head(args.trace, small, args.frames // 10)
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     for path in (small, args.trace):
-        frames, wall, peak_kb, violations = measure(path)
+        frames, wall, cpu, peak_kb, violations = measure(path)
         print(
-            f"{frames:>9} frames: {wall:6.2f} s, {frames / wall:8.0f} frames/s, "
-            f"peak RSS {peak_kb / 1024:.0f} MB, {violations} violations"
+            f"{frames:>9} frames: {wall:6.2f} s wall, {cpu:6.2f} s CPU, "
+            f"{frames / cpu:8.0f} frames per CPU second, peak RSS {peak_kb / 1024:.0f} MB, "
+            f"{violations} violations"
         )
     os.remove(small)
 
