@@ -118,3 +118,8 @@ def test_a_controller_heartbeat_gap_beyond_the_consumer_time_is_hb_consumer():
     frames += _heartbeats("7F", frames[-1][0] + 1)
     found, _ = _run(sorted(frames))
     assert found == {"HB-CONSUMER": 1, "HB-PERIOD": 1}
+
+
+def test_a_timestamp_that_goes_back_is_trace_order():
+    found, _ = _run([(2000, 0x000, "8001"), (1500, 0x000, "8001")])
+    assert found == {"TRACE-ORDER": 1}
