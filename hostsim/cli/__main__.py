@@ -4,4 +4,6 @@ import sys
 
 from hostsim.cli.main import main
 
-sys.exit(main())
+# guarded: worker processes started by "spawn" (campaign pools, Dask) import this module
+if __name__ == "__main__":
+    sys.exit(main())

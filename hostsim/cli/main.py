@@ -9,6 +9,7 @@
     exohil firmware build -o DIR
     exohil scenarios [--json]
     exohil faults [--json]                   (run --fault SPEC, repeatable: docs/faults.md)
+    exohil campaign FILE.toml [--workers N] [--scheduler local-dask|tcp://H:P] [-o RESULTS] ...
 
 Exit status (docs/cli.md): 0 ok; 1 the command ran but its result failed a check (a run
 that never tracked, ended FAILED or STOPPED unasked, or left the stroke; fk lengths that no
@@ -30,6 +31,7 @@ import sys
 
 from hostsim.cli import args as cli_args
 from hostsim.cli import budget as cli_budget
+from hostsim.cli import campaign as cli_campaign
 from hostsim.cli import dump as cli_dump
 from hostsim.cli import faults as cli_faults
 from hostsim.cli import firmware as cli_firmware
@@ -211,6 +213,7 @@ def build_parser() -> OneLineParser:
     cli_plot.register(sub)
     cli_scenarios.register(sub)
     cli_faults.register(sub)
+    cli_campaign.register(sub)
     return parser
 
 
@@ -248,10 +251,9 @@ def _graceful_stop(runner):
             signal.signal(sig, old)
 
 
-def cmd_run(args) -> int:
-    from hostsim.canio import BusMirror, FrameLogger
-    from hostsim.runner import LockstepRunner
-
+def run_config(args):
+    """The scenario and RunConfig that `run`'s parsed arguments ask for (UsageError if they
+    do not fit together); `exohil campaign` builds each case with it."""
     scenario = SCENARIOS[args.scenario]()
     duration = args.duration if args.duration is not None else scenario.default_duration_s
     coupled = None
@@ -285,6 +287,24 @@ def cmd_run(args) -> int:
         coupled=coupled,
         faults=tuple(args.fault),
     )
+    return scenario, config
+
+
+def run_parser() -> argparse.ArgumentParser:
+    """The `run` sub-parser itself: every `exohil run` option, as `exohil campaign` parses
+    a case's argument list."""
+    parser = build_parser()
+    return next(
+        a.choices["run"] for a in parser._actions if isinstance(a, argparse._SubParsersAction)
+    )
+
+
+def cmd_run(args) -> int:
+    from hostsim.canio import BusMirror, FrameLogger
+    from hostsim.runner import LockstepRunner
+
+    scenario, config = run_config(args)
+    duration = config.duration_s
     try:
         runner = LockstepRunner(scenario, config)
     except ValueError as exc:  # a fault the chosen plant cannot take (push-trunk, independent)
