@@ -94,7 +94,9 @@ def cmd_campaign(args) -> int:
         try:
             import pyarrow  # noqa: F401
         except ImportError:
-            raise UsageError("Parquet results need pyarrow (pip install pyarrow), or use -o X.csv")
+            raise UsageError(
+                "Parquet results need pyarrow (pip install pyarrow), or use -o X.csv"
+            ) from None
     executor = _executor(args)
     try:
         table = results.open_table(output, args.resume)
