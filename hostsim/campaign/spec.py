@@ -369,7 +369,9 @@ def _axis(name: str, spec, options: set) -> Axis:
     for label, value in items:
         if not isinstance(value, str | int | float | bool | list):
             raise CampaignError(f"{where}: value {label!r} must be a string, number or list")
-        if option is None and not all(isinstance(v, str) for v in _flat(value)):
+        if option is None and not all(
+            isinstance(v, str) and (v == "" or v.lstrip().startswith("-")) for v in _flat(value)
+        ):
             raise CampaignError(
                 f"{where}: {flag} is no `exohil run` option, so its values must be option "
                 f'strings such as "--plant coupled" (got {value!r})'
