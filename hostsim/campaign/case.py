@@ -61,7 +61,26 @@ def is_machine_column(name: str) -> bool:
 
 
 def run_batch(payloads: list[dict], timeout_s: float | None = None) -> list[dict]:
+    if payloads:
+        warm_up()
     return [run_one(p, timeout_s) for p in payloads]
+
+
+_WARM = False
+
+
+def warm_up() -> None:
+    """Once per worker process: build (not run) one system, so that the modules the runner
+    imports on first use (scipy's, about 1.5 s) are loaded before the first case's clock
+    starts; case_wall_s is then the case's own time."""
+    global _WARM
+    if _WARM:
+        return
+    _WARM = True
+    from hostsim.runner import LockstepRunner
+
+    _, scenario, config = parse_case(["--duration", "0.002"])
+    LockstepRunner(scenario, config)
 
 
 def run_one(payload: dict, timeout_s: float | None = None) -> dict:

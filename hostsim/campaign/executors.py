@@ -120,11 +120,18 @@ class DaskCluster:
         return max(1, sum(self.client.nthreads().values()))
 
     def run(self, work: list[list], timeout_s):
+        import uuid
+
         from distributed import as_completed
 
+        # named by a batch's first case (for the dashboard), unique per submission
         futures = {
             self.client.submit(
-                run_batch, b, timeout_s, pure=False, key="exohil-case-" + b[0]["case_id"]
+                run_batch,
+                b,
+                timeout_s,
+                pure=False,
+                key="exohil-cases-%s-%s" % (b[0]["case_id"] if b else "none", uuid.uuid4().hex),
             ): b
             for b in work
         }
