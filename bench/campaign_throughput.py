@@ -13,8 +13,9 @@ the round trip of empty batches (no case) through each executor, per batch, agai
 mean batch of the campaign.
 
 Memory (--memory N): N short cases on 2 local workers; every row carries its worker's pid
-and resident set size after the case (worker.rss_MB); printed per worker at the first,
-middle and last cases, with the least-squares slope in MB per 1000 cases.
+and resident set size after the case (worker.rss_MB); printed per worker at every tenth
+of its cases and the last, with the least-squares slope in MB per 1000 cases, over all
+its cases and over the second half.
 
 On a shared machine the figures move with the load: compare the ratios of one invocation.
 """
@@ -110,13 +111,18 @@ def memory(args, tmp):
     for pid, rss in per_worker.items():
         x = np.arange(len(rss))
         slope = np.polyfit(x, rss, 1)[0] * 1000 if len(rss) > 1 else 0.0
+        half = len(rss) // 2
         report["workers"][str(pid)] = {
             "cases": len(rss),
-            "rss_MB_first": rss[0],
-            "rss_MB_middle": rss[len(rss) // 2],
-            "rss_MB_last": rss[-1],
+            "rss_MB_at_tenths": [round(rss[len(rss) * k // 10], 2) for k in range(10)]
+            + [round(rss[-1], 2)],
             "rss_MB_max": max(rss),
             "slope_MB_per_1000_cases": float(slope),
+            "slope_second_half_MB_per_1000_cases": float(
+                np.polyfit(x[half:], rss[half:], 1)[0] * 1000
+            )
+            if len(rss) > 3
+            else 0.0,
         }
     return report
 

@@ -113,7 +113,7 @@ class DaskCluster:
             )
             self.client = Client(self.cluster)
         else:
-            self.client = Client(self.address, timeout="30s")
+            self.client = Client(self.address, timeout="10s")
         return self
 
     def threads(self) -> int:

@@ -54,7 +54,7 @@ class CsvTable:
         return os.path.exists(self.path)
 
     def start(self) -> None:
-        self._rewrite()
+        pass  # the file appears with the first row
 
     def read(self) -> list[dict]:
         if not os.path.exists(self.path):
@@ -76,6 +76,8 @@ class CsvTable:
             writer.writerows(_texts(row) for row in rows)
 
     def close(self) -> None:
+        if not self.rows and not os.path.exists(self.path):
+            return  # nothing ran (an unreachable scheduler): leave no file to refuse later
         self.rows.sort(key=lambda r: r["case_index"])
         self._rewrite()
 

@@ -105,8 +105,10 @@ def cmd_campaign(args) -> int:
     ids = {c.case_id for c in cases}
     done = {r["case_id"] for r in table.rows}
     todo = [c for c in cases if c.case_id not in done]
-    interrupted, lost = _run(executor, table, todo, campaign.timeout_s, args)
-    table.close()
+    try:
+        interrupted, lost = _run(executor, table, todo, campaign.timeout_s, args)
+    finally:  # whatever stopped it, the finished rows end in RESULTS
+        table.close()
     mine = [r for r in table.rows if r["case_id"] in ids]
     return _report(args, campaign, cases, mine, output, interrupted, lost)
 
@@ -144,6 +146,7 @@ def _run(executor, table, todo, timeout_s, args):
             dynamic_ncols=True,
         )
     failed = 0
+    executor.workers = min(executor.workers, len(todo))  # no process without a case
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         with executor as ex:

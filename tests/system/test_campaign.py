@@ -282,3 +282,29 @@ def test_ctrl_c_keeps_the_finished_rows(tmp_path):
     kept = campaign_rows(out)
     assert 1 <= len(kept) < 24 and not os.path.exists(out + ".parts")
     assert f"({len(kept)} of 24 cases)" in stdout
+
+
+@pytest.mark.timeout(180)
+def test_a_running_scheduler_by_its_tcp_address(tmp_path, capsys):
+    import logging
+
+    from distributed import LocalCluster
+
+    text = SMALL.replace("seed = [0, 1]", "seed = [0]").replace("none = [], ", "")
+    path = write(tmp_path, text)
+    local = str(tmp_path / "local.parquet")
+    assert run_campaign(capsys, path, "-o", local, "--workers", "1")[0] == 0
+    with LocalCluster(
+        n_workers=1,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    ) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://127.0.0.1:")
+        out = str(tmp_path / "tcp.parquet")
+        status, summary = run_campaign(capsys, path, "-o", out, "--scheduler", address)
+    assert status == 0 and summary["done"] == 1
+    assert comparable(campaign_rows(out)) == comparable(campaign_rows(local))
