@@ -14,8 +14,8 @@ arguments, so where and in which order it runs changes nothing in its row.
 
 `distributed` is imported only on the Dask path. Batches: `batch_size` keeps a few batches
 per worker in flight (load balance at the end) and at most MAX_BATCH cases per batch, so
-that a batch lasts seconds and its scheduling (about a millisecond locally, a few on a
-cluster: bench/campaign_throughput.py) stays far below 5 % of it.
+that a batch lasts seconds and its dispatch (under a millisecond on the local pool, 15 to
+30 ms on a loaded local Dask cluster: bench/campaign_throughput.py) stays far below 5 %.
 """
 
 import concurrent.futures

@@ -3,7 +3,7 @@
 A group is the cases sharing the labels of the campaign's group_by axes. Figures (case.py,
 per case): detect_ms_max and safe_ms_max (the slowest fault's detection and safe time from
 its injection, ms), tracking_error_mm_max and _rms (the worst rod's), peak_force_N_max,
-platform.posture_error_deg (the trunk's against the reference posture), and every column
+platform.posture_error_deg.max (the trunk's against the reference posture), and every column
 of the run summary ending in "sync_error_mm" (strategies that report one). Each gets
 median, p99 and max over the group's cases that ran.
 
@@ -24,7 +24,7 @@ FIGURES = (
     "tracking_error_mm_max",
     "tracking_error_mm_rms",
     "peak_force_N_max",
-    "platform.posture_error_deg",
+    "platform.posture_error_deg.max",
 )
 FAILED = ("error", "timeout")
 _SEVERITY = {"error": 3, "timeout": 3, "run-failed": 2}

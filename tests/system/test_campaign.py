@@ -308,3 +308,43 @@ def test_a_running_scheduler_by_its_tcp_address(tmp_path, capsys):
         status, summary = run_campaign(capsys, path, "-o", out, "--scheduler", address)
     assert status == 0 and summary["done"] == 1
     assert comparable(campaign_rows(out)) == comparable(campaign_rows(local))
+
+
+def test_the_summary_ranks_errors_then_failed_checks_then_undetected_then_the_figure():
+    from hostsim.campaign.summary import summarise
+
+    def row(i, group, status="ok", undetected=0, detect=None, err=None, **extra):
+        return {
+            "case_id": f"c{i}",
+            "case_index": i,
+            "group": group,
+            "status": status,
+            "undetected": undetected,
+            "detect_ms_max": detect,
+            "tracking_error_mm_max": err,
+            "command": f"exohil run --seed {i}",
+            **extra,
+        }
+
+    rows = [
+        row(0, "a", detect=5.0, **{"injected.0.spec": "x"}),
+        row(1, "a", detect=9.0, **{"injected.0.spec": "x"}),
+        row(2, "a", undetected=1, detect=None, **{"injected.0.spec": "x"}),
+        row(3, "b", err=0.5, **{"platform.posture_error_deg.max": 2.0, "x.max_sync_error_mm": 1}),
+        row(4, "b", err=0.2, status="run-failed"),
+        row(5, "c", err=0.1),
+        row(6, "c", status="error"),
+    ]
+    groups = {g["group"]: g for g in summarise(rows)}
+    assert groups["a"]["worst"]["case_id"] == "c2"  # undetected beats a slower detection
+    assert groups["a"]["figures"]["detect_ms_max"]["max"] == 9.0
+    assert groups["a"]["figures"]["detect_ms_max"]["median"] == 7.0
+    assert groups["b"]["worst"]["case_id"] == "c4" and groups["b"]["run_failed"] == 1
+    assert groups["b"]["figures"]["platform.posture_error_deg.max"]["max"] == 2.0
+    assert groups["b"]["figures"]["x.max_sync_error_mm"]["max"] == 1
+    assert groups["c"]["worst"]["case_id"] == "c6" and groups["c"]["failed"] == 1
+    assert groups["c"]["worst"]["replay"] == "exohil run --seed 6 --log c6.log"
+    del rows[2], rows[3]
+    groups = {g["group"]: g for g in summarise(rows)}
+    assert groups["a"]["worst"]["case_id"] == "c1"  # then the slowest detection
+    assert groups["b"]["worst"]["case_id"] == "c3"
