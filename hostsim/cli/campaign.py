@@ -28,6 +28,12 @@ def scheduler(text: str) -> str:
     raise argparse.ArgumentTypeError(f"scheduler must be local-dask or tcp://HOST:PORT: {text!r}")
 
 
+def results_path(text: str) -> str:
+    if not text.lower().endswith((".parquet", ".pq", ".csv")):
+        raise argparse.ArgumentTypeError(f"results must be .parquet, .pq or .csv: {text!r}")
+    return cli_args.output_file(text)
+
+
 def register(subparsers):
     p = subparsers.add_parser(
         "campaign",
@@ -63,7 +69,7 @@ def register(subparsers):
     p.add_argument(
         "-o",
         "--output",
-        type=cli_args.output_file,
+        type=results_path,
         default=None,
         metavar="RESULTS",
         help="results table, .parquet or .csv (default: FILE's name with .parquet, here)",

@@ -140,6 +140,8 @@ def test_bad_arguments_are_one_line(tmp_path, capsys):
     path = write(tmp_path, SMALL)
     assert cli.main(["campaign", path, "--scheduler", "http://x"]) == 2
     assert "scheduler must be local-dask or tcp://HOST:PORT" in capsys.readouterr().err
+    assert cli.main(["campaign", path, "-o", str(tmp_path / "r.txt")]) == 2
+    assert "results must be .parquet, .pq or .csv" in capsys.readouterr().err
     out = tmp_path / "r.csv"
     out.write_text("case_id\n")
     assert cli.main(["campaign", path, "-o", str(out)]) == 2
