@@ -27,8 +27,9 @@ neither receives, nor steps, nor sends; a port it holds (controller overrun) rec
 does not step until the hold ends; a bus-off port receives nothing. Without faults none of
 this runs, and a run with faults is the same as without up to its first injection.
 
-Cost accounting (perf_counter_ns around each part) splits the wall time per cycle into
-firmware, drives, plant, bus and listeners (logging).
+Cost accounting, when asked for (`account_costs=True`: clocks around each call), splits
+the wall time per cycle into firmware, drives, plant, bus, listeners (logging) and the
+runner; an ordinary run reads no clock inside its loop (`exohil bench` gives the split).
 """
 
 import heapq
@@ -104,8 +105,50 @@ class RunResult:
         }
 
 
+class _CostClock:
+    """Cost accounting, only when asked for (`account_costs`): wraps the loop's callables
+    in perf_counter_ns clocks, each adding to its account. The plant also advances from
+    inside the drives (they bring it to the instant they sample): that time goes to the
+    plant and is taken off the node that asked."""
+
+    __slots__ = ("cost", "nested")
+
+    def __init__(self, cost: dict):
+        self.cost = cost
+        self.nested = 0
+
+    def wrap(self, fn, account: str):
+        perf = time.perf_counter_ns
+        cost = self.cost
+
+        def timed(*args):
+            nested0 = self.nested
+            t0 = perf()
+            out = fn(*args)
+            dt = perf() - t0
+            inner = self.nested - nested0
+            cost[account] += dt - inner
+            self.nested = nested0 + dt
+            return out
+
+        return timed
+
+    def wrap_plant(self, plant) -> None:
+        advance = plant.__dict__.get("_untimed_advance_to") or plant.advance_to
+        plant._untimed_advance_to = advance
+        plant.advance_to = self.wrap(advance, "plant")
+
+
 class LockstepRunner:
-    def __init__(self, scenario: Scenario, config: RunConfig | None = None):
+    """The lockstep run. `account_costs=True` splits the wall time per cycle into
+    firmware, drives, plant, bus, listeners (logging) and the runner's own share
+    (`cost_us_per_cycle`), at the price of two clock reads around every call it times
+    (about 5 % more time); without it only the total is given."""
+
+    def __init__(
+        self, scenario: Scenario, config: RunConfig | None = None, *, account_costs: bool = False
+    ):
+        self.account_costs = account_costs
         self.scenario = scenario
         self.config = config or RunConfig()
         cfg = self.config
@@ -198,46 +241,73 @@ class LockstepRunner:
                 self.bus.queue(port, out)
 
     # -- the event loop ---------------------------------------------------------------
-    def _next_time(self, dues: list) -> int | None:
-        """Earliest event time; fills dues with each node's next_step_us()."""
-        t = self.bus.next_event_us()
-        if self._pending and (t is None or self._pending[0][0] < t):
-            t = self._pending[0][0]
-        faults = self.faults
-        gated = faults is not None and (self._unpowered or self._held)
-        if faults is not None and faults.due_us is not None and (t is None or faults.due_us < t):
-            t = faults.due_us
+    def _callables(self):
+        """Each port's (step, receive) and the bus's and plant's entry points, looked up
+        now (tests and probes may replace a node's methods after construction), wrapped in
+        clocks when the run accounts its costs."""
+        steps = [p.node.step for p in self.ports]
+        receives = [p.node.receive for p in self.ports]
+        deliver, start = self.bus.deliver_due, self.bus.start_if_idle
+        listeners = list(self.listeners)
+        if self.account_costs:
+            clock = _CostClock(self.cost_ns)
+            steps = [clock.wrap(f, p.kind) for f, p in zip(steps, self.ports, strict=True)]
+            receives = [clock.wrap(f, p.kind) for f, p in zip(receives, self.ports, strict=True)]
+            deliver, start = clock.wrap(deliver, "bus"), clock.wrap(start, "bus")
+            listeners = [clock.wrap(f, "listeners") for f in listeners]
+            clock.wrap_plant(self.plant)
+        return steps, receives, deliver, start, listeners
+
+    def _gated_dues(self, dues: list) -> None:
+        """Every node's next step as the faults allow it (the fault path asks every node at
+        every event, since an injection may move any node's timer)."""
         for i, p in enumerate(self.ports):
-            due = p.node.next_step_us()
-            if gated:
-                due = self._gate(p.port, due)
-            dues[i] = due
-            if due is not None and (t is None or due < t):
-                t = due
-        return t
+            dues[i] = self._gate(p.port, p.node.next_step_us())
 
     def run_until(self, end_us: int) -> None:
-        """Advance virtual time to end_us, processing every event up to and including it."""
-        perf = time.perf_counter_ns
-        cost = self.cost_ns
+        """Advance virtual time to end_us, processing every event up to and including it.
+
+        Without faults a node's next step time only moves when it receives or steps (or
+        between calls, when the host applies an event), so the loop keeps each node's due
+        time and asks the node again only after it received or stepped."""
+        steps, receives, deliver, start_if_idle, listeners = self._callables()
         bus = self.bus
+        plant = self.plant
+        pending = self._pending
         friction_drifts = self.system.friction_drifts
-        same_instant = 0
-        dues = [None] * len(self.ports)
+        ports = self.ports
+        n_ports = len(ports)
+        port_ids = [p.port for p in ports]
+        slots = [p.slot for p in ports]
+        nodes = [p.node for p in ports]
         faults = self.faults
+        dues = [node.next_step_us() for node in nodes]
+        same_instant = 0
+        now = self.now_us
+        sync_id = ids.SYNC
+        touched = [False] * n_ports
         while True:
-            t = self._next_time(dues)
+            # the earliest event: the bus, a delayed frame, the injector, a node's timer
+            t = bus.next_event_us()
+            if pending and (t is None or pending[0][0] < t):
+                t = pending[0][0]
+            if faults is not None:
+                if faults.due_us is not None and (t is None or faults.due_us < t):
+                    t = faults.due_us
+                self._gated_dues(dues)
+            for due in dues:
+                if due is not None and (t is None or due < t):
+                    t = due
             if t is None or t > end_us:
                 break
-            if t <= self.now_us:
-                t = self.now_us
+            if t <= now:
+                t = now
                 same_instant += 1
                 if same_instant > 10000:
                     raise RuntimeError("event loop stuck at t=%d us" % t)
             else:
                 same_instant = 0
-            self.now_us = t
-            touched = ()
+            self.now_us = now = t
             gated = False
             if faults is not None:
                 if faults.due_us is not None and faults.due_us <= t:
@@ -246,38 +316,28 @@ class LockstepRunner:
                 for port in [port for port, until in held.items() if until <= t]:
                     del held[port]
                 gated = bool(self._unpowered or held)
-            t0 = perf()
-            delivered = bus.deliver_due(t)
-            t1 = perf()
-            cost["bus"] += t1 - t0
+            delivered = deliver(t)
+            any_touched = False
             if delivered is not None:
                 sender, frame = delivered
-                if frame.can_id == ids.SYNC:
+                if frame.can_id == sync_id:
                     # the drives latch feedback at the SYNC: bring the plant to it first
-                    self.plant.advance_to(t)
+                    plant.advance_to(t)
                     for lugre, drift in friction_drifts:
                         drift.apply(lugre, t * 1e-6)
-                    t2 = perf()
-                    cost["plant"] += t2 - t1
-                    t1 = t2
-                for listener in self.listeners:
+                for listener in listeners:
                     listener(frame, t, sender)
-                t2 = perf()
-                cost["listeners"] += t2 - t1
-                touched = []
-                for p in self.ports:
-                    if p.port == sender:
+                for i in range(n_ports):
+                    port = port_ids[i]
+                    if port == sender:
                         continue
-                    if faults is not None and (
-                        p.port in self._unpowered or not bus.receives(p.port)
-                    ):
+                    if faults is not None and (port in self._unpowered or not bus.receives(port)):
                         continue
-                    t0 = perf()
-                    if p.node.receive(frame, t):
-                        touched.append(p)
-                    cost[p.kind] += perf() - t0
-            while self._pending and self._pending[0][0] <= t:
-                _, _, port, frame, filtered = heapq.heappop(self._pending)
+                    if receives[i](frame, t):
+                        touched[i] = any_touched = True
+                        dues[i] = nodes[i].next_step_us()
+            while pending and pending[0][0] <= t:
+                _, _, port, frame, filtered = heapq.heappop(pending)
                 if faults is None:
                     bus.queue(port, frame)
                 elif port in self._unpowered:
@@ -286,35 +346,32 @@ class LockstepRunner:
                     bus.queue(port, frame)
                 else:
                     self._transmit(port, frame, t)
-            for i, p in enumerate(self.ports):
-                if gated and (p.port in self._unpowered or p.port in self._held):
+            for i in range(n_ports):
+                responding = False
+                if any_touched and touched[i]:
+                    responding = True
+                    touched[i] = False
+                due = dues[i]
+                if not (responding or (due is not None and due <= t)):
                     continue
-                responding = p in touched
-                # a node's timer can only have moved if it received something
-                due = p.node.next_step_us() if responding else dues[i]
-                timer = due is not None and due <= t
-                if not (timer or responding):
+                if gated and (port_ids[i] in self._unpowered or port_ids[i] in self._held):
                     continue
-                t0 = perf()
-                frames = p.node.step(t)
-                cost[p.kind] += perf() - t0
+                frames = steps[i](t)
+                dues[i] = nodes[i].next_step_us()
                 if not frames:
                     continue
-                delay = p.slot.response_delay_us() if responding else 0
+                port = port_ids[i]
+                delay = slots[i].response_delay_us() if responding else 0
                 for frame in frames:
                     if delay:
-                        heapq.heappush(self._pending, (t + delay, self._seq, p.port, frame, False))
+                        heapq.heappush(pending, (t + delay, self._seq, port, frame, False))
                         self._seq += 1
                     elif faults is None:
-                        bus.queue(p.port, frame)
+                        bus.queue(port, frame)
                     else:
-                        self._transmit(p.port, frame, t)
-            t0 = perf()
-            bus.start_if_idle(t)
-            cost["bus"] += perf() - t0
-        t0 = perf()
-        self.plant.advance_to(end_us)
-        cost["plant"] += perf() - t0
+                        self._transmit(port, frame, t)
+            start_if_idle(t)
+        plant.advance_to(end_us)
         self.now_us = max(self.now_us, end_us)
 
     def request_stop(self) -> None:
@@ -427,9 +484,10 @@ class LockstepRunner:
                 }
             )
         cycles = max(1, rec.n_sync)
-        cost = {k: v / 1e3 / cycles for k, v in self.cost_ns.items()}
-        cost["total"] = wall_time_s * 1e6 / cycles
-        cost["other"] = cost["total"] - sum(v for k, v in cost.items() if k != "total")
+        cost = {"total": wall_time_s * 1e6 / cycles}
+        if self.account_costs:
+            cost.update((k, v / 1e3 / cycles) for k, v in self.cost_ns.items())
+            cost["runner"] = cost["total"] - sum(v for k, v in cost.items() if k != "total")
         return RunResult(
             scenario=self.scenario.name,
             seed=self.config.seed,
