@@ -9,6 +9,7 @@
     exohil firmware build -o DIR
     exohil scenarios [--json]
     exohil faults [--json]                   (run --fault SPEC, repeatable: docs/faults.md)
+    exohil bench [--quick] [--json] [-o FILE] (speed benchmarks: docs/bench.md)
 
 Exit status (docs/cli.md): 0 ok; 1 the command ran but its result failed a check (a run
 that never tracked, ended FAILED or STOPPED unasked, or left the stroke; fk lengths that no
@@ -29,6 +30,7 @@ import signal
 import sys
 
 from hostsim.cli import args as cli_args
+from hostsim.cli import bench as cli_bench
 from hostsim.cli import budget as cli_budget
 from hostsim.cli import dump as cli_dump
 from hostsim.cli import faults as cli_faults
@@ -211,6 +213,7 @@ def build_parser() -> OneLineParser:
     cli_plot.register(sub)
     cli_scenarios.register(sub)
     cli_faults.register(sub)
+    cli_bench.register(sub)
     return parser
 
 
