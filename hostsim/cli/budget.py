@@ -16,7 +16,11 @@ import json
 import sys
 
 from hostsim.cli import args as cli_args
-from protocol import budget, units
+from protocol import units
+
+# protocol/budget.py (and its fractions, decimal) loads when the command runs, not with the
+# parser of every command; tests/system/test_cli.py checks this copy of its default
+DEFAULT_LIMIT_PCT = 60.0
 
 EXIT_OVER_LIMIT = 1
 
@@ -39,6 +43,8 @@ def _cob_ids(cob_ids):
 
 def format_table(result):
     """The budget as text: one row per frame type, then totals, load and margin."""
+    from protocol import budget
+
     fd = result.fd
     lines = [
         "bus budget: %s Hz (cycle %s us) on %s, limit %s %%"
@@ -111,6 +117,8 @@ def cmd_budget(args):
         parser.error(
             f"--data-bitrate {args.data_bitrate} is below the nominal bitrate {args.bitrate}"
         )
+    from protocol import budget
+
     try:
         result = budget.bus_budget(
             rate_hz=args.rate,
@@ -165,9 +173,9 @@ def register(subparsers):
     p.add_argument(
         "--limit",
         type=cli_args.limit_pct,
-        default=budget.DEFAULT_LIMIT_PCT,
+        default=DEFAULT_LIMIT_PCT,
         metavar="PCT",
-        help=f"worst-case load limit in %% (default {budget.DEFAULT_LIMIT_PCT:g})",
+        help=f"worst-case load limit in %% (default {DEFAULT_LIMIT_PCT:g})",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_budget, budget_parser=p)

@@ -90,7 +90,7 @@ def build_parser() -> OneLineParser:
         prog="exohil",
         description="Hardware-in-the-loop emulation of a four-pushrod exoskeleton's controls.",
     )
-    parser.add_argument("--version", action="version", version="exohil " + _version())
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", parser_class=OneLineParser)
     run = sub.add_parser(
         "run",
@@ -252,7 +252,6 @@ def _graceful_stop(runner):
 
 
 def cmd_run(args) -> int:
-    from hostsim.canio import BusMirror, FrameLogger
     from hostsim.runner import LockstepRunner
 
     scenario = SCENARIOS[args.scenario]()
@@ -298,6 +297,8 @@ def cmd_run(args) -> int:
     record, record_dir = _open_record(args, runner)
     try:
         if args.log:
+            from hostsim.canio import FrameLogger  # python-can: only for a log or a mirror
+
             try:
                 logger = FrameLogger(args.log)
             except OSError as exc:
@@ -306,9 +307,11 @@ def cmd_run(args) -> int:
                 raise UsageError(f"cannot write log {args.log!r}: {exc}") from None
             runner.add_listener(logger)
         if mirror_bus is not None:
+            from hostsim.canio import BusMirror
+
             runner.add_listener(BusMirror(mirror_bus))
         progress = None
-        if not args.no_progress:
+        if not args.no_progress and sys.stderr.isatty():  # tqdm shows nothing elsewhere
             from tqdm import tqdm
 
             bar = tqdm(
@@ -410,6 +413,17 @@ def main(argv=None) -> int:
     except UsageError as exc:
         print(f"exohil: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+
+
+class _VersionAction(argparse.Action):
+    """--version, looking the version up only when asked (importlib.metadata is slow)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, help="show the version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print("exohil " + _version())
+        parser.exit()
 
 
 def _version() -> str:

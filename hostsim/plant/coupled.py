@@ -210,12 +210,9 @@ class CoupledPlant(ActuatorReadouts):
             if initial_lengths_m is None:
                 initial_posture_rad = (0.0, 0.0, 0.0)
             else:
-                from hostsim.twins.kinematics import fk
-
-                sol, _ok, _nfev, _res = fk(
-                    initial_lengths_m, geom=(np.array(self.a_pts), np.array(self.b_pts))
+                initial_posture_rad = _posture_for_lengths(
+                    initial_lengths_m, np.array(self.a_pts), np.array(self.b_pts)
                 )
-                initial_posture_rad = tuple(float(v) for v in sol)
         self._q = quaternion_from_posture(*initial_posture_rad)
         self._r = rotation_from_quaternion(self._q)
         self._om = tuple(float(v) for v in initial_angular_velocity_rad_s)
@@ -480,6 +477,33 @@ class CoupledPlant(ActuatorReadouts):
             self._peak_internal = fint
         if fint < self._min_internal:
             self._min_internal = fint
+
+
+def _posture_for_lengths(lengths_m, a, b) -> tuple[float, float, float]:
+    """Forward kinematics for the initial posture: the least-squares fit of the four rod
+    lengths (four lengths, three angles: they need not fit exactly), by Gauss-Newton from
+    neutral to machine precision; numpy only, as scipy.optimize costs half a second of
+    import, once per run."""
+    from hostsim.twins.kinematics import ik, jacobian
+
+    geom = (a, b)
+    target = np.asarray(lengths_m, dtype=float)
+    x = np.zeros(3)
+    res = ik(x, geom) - target
+    cost = float(res @ res)
+    for _ in range(100):
+        dx = np.linalg.lstsq(jacobian(x, geom), res, rcond=None)[0]
+        for _halving in range(40):  # a step is taken only if it lowers the residual
+            x_new = x - dx
+            res_new = ik(x_new, geom) - target
+            cost_new = float(res_new @ res_new)
+            if cost_new < cost:
+                break
+            dx = 0.5 * dx
+        else:
+            break  # no step lowers it: a minimum, to rounding
+        x, res, cost = x_new, res_new, cost_new
+    return tuple(float(v) for v in x)
 
 
 # -- the sub-step loop ------------------------------------------------------------------------

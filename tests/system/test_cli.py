@@ -158,3 +158,27 @@ def test_coupled_plant_parameters_from_the_command_line(capsys):
 def test_coupled_plant_options_need_the_coupled_plant(capsys):
     assert cli.main(["run", "--plant", "independent", "--muscle-share", "0.9"]) == 2
     assert "apply to --plant coupled" in capsys.readouterr().err
+
+
+def test_budget_limit_default_is_protocol_budgets():
+    from hostsim.cli import budget as cli_budget
+    from protocol import budget
+
+    assert cli_budget.DEFAULT_LIMIT_PCT == budget.DEFAULT_LIMIT_PCT
+
+
+@pytest.mark.timeout(60)
+def test_run_imports_only_what_it_needs():
+    # start-up is CPU time (docs/bench.md): python-can, scipy, cantools, the budget's
+    # fractions and importlib.metadata load only for the commands and options using them
+    code = (
+        "import sys, contextlib, io\n"
+        "from hostsim.cli.main import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    assert main(['run', '--duration', '0.05']) == 0\n"
+        "heavy = ['can', 'scipy', 'cantools', 'fractions', 'importlib.metadata', 'tqdm']\n"
+        "print([m for m in heavy if m in sys.modules])\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
