@@ -74,12 +74,24 @@ class NodeSlot:
     kind: str  # cost account: "firmware" or "drives"
     response_us: tuple[int, int]
     rng: np.random.Generator
+    # the next draws, last first, and the bounds they were drawn for: drawn 64 at a time,
+    # the same numbers as one by one (a scalar draw costs about 10 us)
+    _draws: list = field(default_factory=list, repr=False, compare=False)
+    _draws_for: tuple | None = field(default=None, repr=False, compare=False)
 
     def response_delay_us(self) -> int:
         lo, hi = self.response_us
         if hi <= lo:
             return lo
-        return int(self.rng.integers(lo, hi + 1))
+        draws = self._draws
+        if self._draws_for != (lo, hi):
+            # new bounds (a test changed them mid-run): the rest of the batch is dropped,
+            # deterministic still, though no longer the numbers scalar draws would give
+            draws.clear()
+            self._draws_for = (lo, hi)
+        if not draws:
+            draws.extend(reversed(self.rng.integers(lo, hi + 1, size=64).tolist()))
+        return draws.pop()
 
 
 @dataclass

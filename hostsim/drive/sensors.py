@@ -86,6 +86,9 @@ class TorqueSensor(Sensor):
         return self._output(round(torque_Nm / self.rated_torque_Nm * 1000))
 
 
+NOISE_BATCH = 64
+
+
 class LoadCell(Sensor):
     """Rod force -> 0.1 N (0x2010) with a fixed bias and per-reading noise, less the tare.
 
@@ -101,9 +104,15 @@ class LoadCell(Sensor):
         self.rng = rng
         self.noise_sd_N = noise_sd_N
         self.bias_N = bias_sd_N * float(rng.standard_normal())
+        self._noise: list[float] = []  # the next draws, last first
 
     def read(self, force_N: float, tare_dN: int = 0) -> int:
         force_N = force_N + self.bias_N
         if self.noise_sd_N > 0:
-            force_N += self.noise_sd_N * self.rng.standard_normal()
+            noise = self._noise
+            if not noise:
+                # drawn NOISE_BATCH at a time: the same numbers as one by one, for a
+                # fraction of the cost of a scalar draw each (nothing else uses this rng)
+                noise.extend(reversed(self.rng.standard_normal(NOISE_BATCH).tolist()))
+            force_N += self.noise_sd_N * noise.pop()
         return self._output(round(force_N * 10) - tare_dN)

@@ -88,3 +88,22 @@ def test_a_braking_stage_takes_the_general_path():
     assert actuator_kernel.pack_rods(plant.actuators) is not None
     stages[2].brake(1.0, 100.0)
     assert actuator_kernel.pack_rods(plant.actuators) is None
+
+
+def test_batched_draws_are_the_scalar_draws():
+    from hostsim.drive.sensors import NOISE_BATCH, LoadCell
+    from hostsim.system import NodeSlot
+
+    slot = NodeSlot(None, "drives", (80, 120), np.random.default_rng(3))
+    scalar = np.random.default_rng(3)
+    assert [slot.response_delay_us() for _ in range(200)] == [
+        int(scalar.integers(80, 121)) for _ in range(200)
+    ]
+    cell = LoadCell(np.random.default_rng(4), 0.5, 2.0)
+    scalar = np.random.default_rng(4)
+    bias = 2.0 * float(scalar.standard_normal())
+    readings = [cell.read(100.0) for _ in range(3 * NOISE_BATCH)]
+    expected = [
+        round((100.0 + bias + 0.5 * scalar.standard_normal()) * 10) for _ in range(3 * NOISE_BATCH)
+    ]
+    assert readings == expected
