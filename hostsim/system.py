@@ -43,7 +43,10 @@ class RunConfig:
     cycle_us: int = units.DEFAULT_CYCLE_US
     drive_response_us: tuple[int, int] = (80, 120)  # uniform, inclusive, per SYNC
     controller_compute_us: tuple[int, int] = (150, 250)
-    plant_substep_us: int = 100
+    # 200 us: inside the LuGre presliding limit (>= 0.38 ms over the drift's range, the
+    # fastest rate the step must resolve) and converged to within the bounds that
+    # tests/system/test_plant_substep.py holds against 100 us; it halves the plant's cost
+    plant_substep_us: int = 200
     plant: str = "coupled"  # rods coupled through the wearer's trunk; or "independent"
     coupled: CoupledParams | None = None  # coupled plant's straps and trunk; None: defaults
     friction: str = "lugre"  # modified LuGre with drifting mu, v; or "coulomb" + viscous

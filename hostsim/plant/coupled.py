@@ -103,7 +103,12 @@ stays below a tenth of that limit, and the structural modes (h omega < 0.004) ca
 error of (h omega)^2 / 24 < 1e-6 per radian and an energy wobble of order h omega
 (tests/hostsim/test_coupled_plant.py checks passivity against that bound). 100 us, as in
 independent.py, also keeps the Karnopp stick resolution unchanged; 25 us changes a free
-run's posture by less than 1e-4 rad.
+run's posture by less than 1e-4 rad. Runs (hostsim/system.py, RunConfig.plant_substep_us)
+use 200 us, which doubles each h omega above (LuGre presliding 0.34 at nominal mu, v; its
+h_crit is at least 0.38 ms over the drift's range): still inside the limits, at half the
+cost; against 100 us a 25 s default run's tracking error changes by under 0.01 mm rms and
+0.06 mm max, its rod extremes by under 0.15 mm, peak rod forces by under 1 %
+(tests/system/test_plant_substep.py).
 
 Cost: the platform in plain Python floats held in locals (numpy on 3-vectors would cost
 more than it computes), a plain loop over the four rods: geometry and strap force inline,
@@ -123,7 +128,6 @@ import numpy as np
 
 from firmware.geometry import DEFAULT_GEOMETRY, Geometry
 from hostsim.plant.actuator import ActuatorReadouts, build_actuators
-from hostsim.plant.actuator_kernel import pack_rods, unpack_rods
 from hostsim.plant.params import RodParams, TrunkParams
 from hostsim.rigid_body import (
     euler_rate_matrix,
@@ -513,16 +517,6 @@ def _posture_for_lengths(lengths_m, a, b) -> tuple[float, float, float]:
 
 
 def _advance(plant: CoupledPlant, t_us: int) -> None:
-    """The sub-steps up to t_us: fused when every rod allows it (actuator_kernel.py)."""
-    rods = pack_rods(plant.actuators)
-    if rods is None:
-        _advance_general(plant, t_us)
-    else:
-        _advance_fused(plant, t_us, rods)
-        unpack_rods(rods, plant.actuators)
-
-
-def _advance_general(plant: CoupledPlant, t_us: int) -> None:
     sqrt = math.sqrt
     rods = plant._rods
     p = plant._p
@@ -657,278 +651,4 @@ def _advance_general(plant: CoupledPlant, t_us: int) -> None:
     plant._next_record_us = next_record
     # the loop's forces belong to the start of the last sub-step: the read-outs are
     # recomputed for the state now reached, on first use
-    plant._forces_fresh = False
-
-
-def _advance_fused(plant: CoupledPlant, t_us: int, rods) -> None:
-    """_advance_general with the actuators' steps inline (actuator_kernel.py): the same
-    arithmetic in the same order, on the packed state."""
-    sqrt = math.sqrt
-    exp = math.exp
-    expm1 = math.expm1
-    geo = [rod[:6] for rod in plant._rods]
-    const = rods.const
-    th_l = rods.theta
-    w_l = rods.w
-    cur_l = rods.current
-    lim_l = rods.limited
-    z_l = rods.z
-    zd_l = rods.zdot
-    ft_l = rods.fric_torque
-    minl_l = rods.min_len
-    maxl_l = rods.max_len
-    pkf_l = rods.peak_force
-    pkt_l = rods.peak_torque
-    decay_l = [0.0] * 4
-    h_decay = None
-    p = plant._p
-    x_min = plant._x_min
-    k = plant._k
-    c = plant._c
-    no_tension = plant._no_tension
-    ix, iy, iz = plant._inertia
-    ix_inv = 1.0 / ix
-    iy_inv = 1.0 / iy
-    iz_inv = 1.0 / iz
-    cdx, cdy, cdz = plant._damp
-    k0, k1, k2 = plant._kmat
-    weight = plant._weight
-    cx, cy, cz = plant._com
-    dist = plant.disturbance_Nm
-    ext = plant.external_moment_Nm
-    q0, q1, q2, q3 = plant._q
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = plant._r
-    wx, wy, wz = plant._om
-    max_sub = plant.max_substep_us
-    now = plant.now_us
-    record_every = plant.record_interval_us
-    next_record = plant._next_record_us
-    n_sub = 0
-    cols = None
-    forces = None
-    while now < t_us:
-        step_us = t_us - now
-        if step_us > max_sub:
-            step_us = max_sub
-        h = step_us * 1e-6
-        if h != h_decay:
-            h_decay = h
-            for i in range(4):
-                decay_l[i] = exp(-h / const[i][16])
-        mx_sum = 0.0
-        my_sum = 0.0
-        mz_sum = 0.0
-        record = record_every > 0 and now >= next_record
-        if record:
-            cols = []
-            forces = []
-        for i in range(4):
-            ax, ay, az, bx, by, bz = geo[i]
-            (
-                km,
-                pa,
-                xa_min,
-                xa_max,
-                k_stop,
-                c_stop,
-                b_visc,
-                fc,
-                loss_fwd,
-                loss_back,
-                j_inv,
-                braked,
-                ext_n,
-                has_stage,
-                ref,
-                off,
-                _tau,
-                ra,
-                vbus,
-                ke,
-                lugre,
-                mu,
-                nu,
-                s0,
-                s1,
-                s2,
-                lfc,
-                dfs,
-                inv_ws,
-            ) = const[i]
-            theta = th_l[i]
-            w = w_l[i]
-            # geometry and strap force: as in _advance_general
-            abx = r00 * ax + r10 * ay + r20 * az
-            aby = r01 * ax + r11 * ay + r21 * az
-            abz = r02 * ax + r12 * ay + r22 * az
-            dx = bx - abx
-            dy = by - aby
-            dz = bz - abz
-            ln = sqrt(dx * dx + dy * dy + dz * dz)
-            inv_l = 1.0 / ln
-            mx = (aby * bz - abz * by) * inv_l
-            my = (abz * bx - abx * bz) * inv_l
-            mz = (abx * by - aby * bx) * inv_l
-            f = k * (x_min + p * theta - ln) + c * (p * w - (mx * wx + my * wy + mz * wz))
-            if no_tension and f < 0.0:
-                f = 0.0
-            mx_sum += f * mx
-            my_sum += f * my
-            mz_sum += f * mz
-            if record:
-                cols.append((mx, my, mz))
-                forces.append(f)
-            # Actuator.step(f, h)
-            f += ext_n
-            if has_stage:  # PowerStage.step(w, h), off or torque mode
-                i_prev = cur_l[i]
-                i_a = ref + (i_prev - ref) * decay_l[i]
-                emf = ke * w
-                i_hi = (vbus - emf) / ra
-                i_lo = (-vbus - emf) / ra
-                if i_a > i_hi:
-                    i_a = i_hi
-                    lim_l[i] = True
-                elif i_a < i_lo:
-                    i_a = i_lo
-                    lim_l[i] = True
-                if off and i_a * i_prev <= 0.0:
-                    i_a = 0.0
-                cur_l[i] = i_a
-            else:
-                i_a = 0.0
-            x = xa_min + pa * theta
-            tau = km * i_a - pa * f
-            if x < xa_min:
-                v = pa * w
-                tau += pa * (k_stop * (xa_min - x) - (c_stop * v if v < 0.0 else 0.0))
-            elif x > xa_max:
-                v = pa * w
-                tau -= pa * (k_stop * (x - xa_max) + (c_stop * v if v > 0.0 else 0.0))
-            if not lugre:
-                tau -= b_visc * w
-                base = fc
-            else:  # LuGre.step(w, h)
-                zf = z_l[i]
-                if w == 0.0:
-                    zd_l[i] = 0.0
-                    ff = mu * s0 * zf
-                else:
-                    xs = w * inv_ws
-                    g = lfc + dfs * exp(-xs * xs)
-                    if w > 0.0:
-                        z_ss = g / s0
-                        dzf = (z_ss - zf) * -expm1(-s0 * w * h / g)
-                    else:
-                        z_ss = -g / s0
-                        dzf = (z_ss - zf) * -expm1(s0 * w * h / g)
-                    zf += dzf
-                    zdot = dzf / h
-                    z_l[i] = zf
-                    zd_l[i] = zdot
-                    ff = mu * (s0 * zf + s1 * zdot) + nu * s2 * w
-                ft_l[i] = ff
-                tau -= ff
-                base = 0.0
-            af = f if f >= 0.0 else -f
-            if braked:
-                w = 0.0
-            elif w == 0.0:
-                if tau > 0.0:
-                    lev = base + (loss_fwd if f > 0.0 else loss_back) * af
-                    w = (tau - lev) * (h * j_inv) if tau > lev else 0.0
-                elif tau < 0.0:
-                    lev = base + (loss_fwd if f < 0.0 else loss_back) * af
-                    w = (tau + lev) * (h * j_inv) if -tau > lev else 0.0
-            elif w > 0.0:
-                lev = base + (loss_fwd if f > 0.0 else loss_back) * af
-                w += (tau - lev) * (h * j_inv)
-                if w < 0.0 and lev > 0.0:
-                    w = 0.0
-            else:
-                lev = base + (loss_fwd if f < 0.0 else loss_back) * af
-                w += (tau + lev) * (h * j_inv)
-                if w > 0.0 and lev > 0.0:
-                    w = 0.0
-            w_l[i] = w
-            theta = theta + h * w
-            th_l[i] = theta
-            x = xa_min + pa * theta
-            if x < minl_l[i]:
-                minl_l[i] = x
-            elif x > maxl_l[i]:
-                maxl_l[i] = x
-            if af > pkf_l[i]:
-                pkf_l[i] = af
-            t_m = km * i_a if i_a >= 0.0 else -km * i_a
-            if t_m > pkt_l[i]:
-                pkt_l[i] = t_m
-        if record:
-            plant._record((r00, r01, r02, r10, r11, r12, r20, r21, r22), (wx, wy, wz), cols, forces)
-            next_record = now + record_every
-        fx = -weight * r20
-        fy = -weight * r21
-        fz = -weight * r22
-        mx_sum += cy * fz - cz * fy - cdx * wx - 0.5 * (k2 * r21 - k1 * r12)
-        my_sum += cz * fx - cx * fz - cdy * wy - 0.5 * (k0 * r02 - k2 * r20)
-        mz_sum += cx * fy - cy * fx - cdz * wz - 0.5 * (k1 * r10 - k0 * r01)
-        if dist is not None:
-            ddx, ddy, ddz = dist(now * 1e-6)
-            mx_sum += r00 * ddx + r10 * ddy + r20 * ddz
-            my_sum += r01 * ddx + r11 * ddy + r21 * ddz
-            mz_sum += r02 * ddx + r12 * ddy + r22 * ddz
-        if ext is not None:
-            ddx, ddy, ddz = ext
-            mx_sum += r00 * ddx + r10 * ddy + r20 * ddz
-            my_sum += r01 * ddx + r11 * ddy + r21 * ddz
-            mz_sum += r02 * ddx + r12 * ddy + r22 * ddz
-        wx_new = wx + h * (mx_sum - (iz - iy) * wy * wz) * ix_inv
-        wy_new = wy + h * (my_sum - (ix - iz) * wz * wx) * iy_inv
-        wz = wz + h * (mz_sum - (iy - ix) * wx * wy) * iz_inv
-        wx = wx_new
-        wy = wy_new
-        hh = 0.5 * h
-        hsq = (wx * wx + wy * wy + wz * wz) * hh * hh
-        if hsq < 1e-4:
-            cs = 1.0 - hsq * (0.5 - hsq * (1.0 / 24.0))
-            sc = hh * (1.0 - hsq * (1.0 / 6.0 - hsq * (1.0 / 120.0)))
-        else:
-            half = sqrt(hsq)
-            cs = math.cos(half)
-            sc = math.sin(half) * hh / half
-        ex = sc * wx
-        ey = sc * wy
-        ez = sc * wz
-        n0 = q0 * cs - q1 * ex - q2 * ey - q3 * ez
-        n1 = q0 * ex + q1 * cs + q2 * ez - q3 * ey
-        n2 = q0 * ey - q1 * ez + q2 * cs + q3 * ex
-        n3 = q0 * ez + q1 * ey - q2 * ex + q3 * cs
-        nrm = 1.0 / sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
-        q0 = n0 * nrm
-        q1 = n1 * nrm
-        q2 = n2 * nrm
-        q3 = n3 * nrm
-        t1 = q1 + q1
-        t2 = q2 + q2
-        t3 = q3 + q3
-        r00 = 1.0 - q2 * t2 - q3 * t3
-        r01 = q1 * t2 - q0 * t3
-        r02 = q1 * t3 + q0 * t2
-        r10 = q1 * t2 + q0 * t3
-        r11 = 1.0 - q1 * t1 - q3 * t3
-        r12 = q2 * t3 - q0 * t1
-        r20 = q1 * t3 - q0 * t2
-        r21 = q2 * t3 + q0 * t1
-        r22 = 1.0 - q1 * t1 - q2 * t2
-        now += step_us
-        n_sub += 1
-    if h_decay is not None:
-        rods.h_last = h_decay
-        rods.decay_last = decay_l
-    plant._q = (q0, q1, q2, q3)
-    plant._r = (r00, r01, r02, r10, r11, r12, r20, r21, r22)
-    plant._om = (wx, wy, wz)
-    plant.now_us = now
-    plant.substeps += n_sub
-    plant._next_record_us = next_record
     plant._forces_fresh = False
