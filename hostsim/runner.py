@@ -269,7 +269,9 @@ class LockstepRunner:
 
         Without faults a node's next step time only moves when it receives or steps (or
         between calls, when the host applies an event), so the loop keeps each node's due
-        time and asks the node again only after it received or stepped."""
+        time and asks the node again only after it received or stepped. A node with an
+        `rx_ids` set (the drives) is handed only the classic standard frames whose
+        identifier is in it, and every other kind of frame: an acceptance filter."""
         steps, receives, deliver, start_if_idle, listeners = self._callables()
         bus = self.bus
         plant = self.plant
@@ -280,6 +282,7 @@ class LockstepRunner:
         port_ids = [p.port for p in ports]
         slots = [p.slot for p in ports]
         nodes = [p.node for p in ports]
+        has_rx_ids = [hasattr(node, "rx_ids") for node in nodes]
         faults = self.faults
         dues = [node.next_step_us() for node in nodes]
         same_instant = 0
@@ -327,10 +330,14 @@ class LockstepRunner:
                         drift.apply(lugre, t * 1e-6)
                 for listener in listeners:
                     listener(frame, t, sender)
+                can_id = frame.can_id
+                classic = not (frame.is_extended or frame.is_remote or frame.is_fd)
                 for i in range(n_ports):
                     port = port_ids[i]
                     if port == sender:
                         continue
+                    if classic and has_rx_ids[i] and can_id not in nodes[i].rx_ids:
+                        continue  # the node's acceptance filter: receive() would ignore it
                     if faults is not None and (port in self._unpowered or not bus.receives(port)):
                         continue
                     if receives[i](frame, t):

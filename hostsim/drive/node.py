@@ -572,6 +572,13 @@ class Cia402Drive:
             for comm in (0x1800, 0x1801)
         )
         self.inc_per_rev = get(0x608F, 1)
+        # the identifiers receive() acts on (or rejects as its own); the lockstep runner
+        # hands the drive only these, and every frame that is not classic standard
+        rx = {ids.NMT, self.sync_cob_id, ids.sdo_rx_id(self.node_id), *self.own_tx_ids}
+        rx.add(self.rpdo1_cob_id)
+        if self.consumer_us:
+            rx.add(ids.heartbeat_id(self.consumer_node))
+        self.rx_ids = frozenset(rx)
 
     def _on_od_write(self, index: int, subindex: int, value: int) -> None:
         self._read_parameters()
