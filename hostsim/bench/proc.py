@@ -15,7 +15,8 @@ from pathlib import Path
 from hostsim.bench import ROOT, python_exe
 
 # one lockstep run in a subprocess: prints {"sim_s", "wall_s", "cpu_s", "cycles", "cost",
-# "maxrss_kB"}; argv: duration_s, account_costs (0/1), log path or ""
+# "maxrss_kB" (the process's peak resident memory)}; argv: duration_s, account_costs (0/1),
+# log path or ""
 LOCKSTEP = r"""
 import json, resource, sys, time
 from hostsim.runner import LockstepRunner, RunConfig
@@ -32,6 +33,17 @@ if log:
     from hostsim.canio import FrameLogger
     logger = FrameLogger(log)
     runner.add_listener(logger)
+def peak_kB():
+    # VmHWM: this process's own peak (Linux keeps ru_maxrss across exec, so a child
+    # started by a big benchmark process would report its parent's peak)
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 c0 = time.process_time()
 result = runner.run()
 cpu = time.process_time() - c0
@@ -40,7 +52,7 @@ if logger is not None:
 print(json.dumps({
     "sim_s": result.sim_time_us / 1e6, "wall_s": result.wall_time_s, "cpu_s": cpu,
     "cycles": result.cycles, "cost": result.cost_us_per_cycle,
-    "maxrss_kB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+    "maxrss_kB": peak_kB(),
 }))
 """
 
