@@ -12,6 +12,7 @@
     exohil check TRACE [--nodes 1-4] [--json] [--report FILE.md]   (docs/check.md)
     exohil replay TRACE --as controller|drives [--json]            (docs/check.md)
     exohil campaign FILE.toml [--workers N] [--scheduler local-dask|tcp://H:P] [-o RESULTS] ...
+    exohil bench [--quick] [--json] [-o FILE] (speed benchmarks: docs/bench.md)
 
 Exit status (docs/cli.md): 0 ok; 1 the command ran but its result failed a check (a run
 that never tracked, ended FAILED or STOPPED unasked, or left the stroke; fk lengths that no
@@ -32,6 +33,7 @@ import signal
 import sys
 
 from hostsim.cli import args as cli_args
+from hostsim.cli import bench as cli_bench
 from hostsim.cli import budget as cli_budget
 from hostsim.cli import campaign as cli_campaign
 from hostsim.cli import check as cli_check
@@ -94,7 +96,7 @@ def build_parser() -> OneLineParser:
         prog="exohil",
         description="Hardware-in-the-loop emulation of a four-pushrod exoskeleton's controls.",
     )
-    parser.add_argument("--version", action="version", version="exohil " + _version())
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", parser_class=OneLineParser)
     run = sub.add_parser(
         "run",
@@ -220,6 +222,7 @@ def build_parser() -> OneLineParser:
     cli_check.register(sub)
     cli_replay.register(sub)
     cli_campaign.register(sub)
+    cli_bench.register(sub)
     return parser
 
 
@@ -306,7 +309,6 @@ def run_parser() -> argparse.ArgumentParser:
 
 
 def cmd_run(args) -> int:
-    from hostsim.canio import BusMirror, FrameLogger
     from hostsim.runner import LockstepRunner
 
     scenario, config = run_config(args)
@@ -321,6 +323,8 @@ def cmd_run(args) -> int:
     record, record_dir = _open_record(args, runner)
     try:
         if args.log:
+            from hostsim.canio import FrameLogger  # python-can: only for a log or a mirror
+
             try:
                 logger = FrameLogger(args.log)
             except OSError as exc:
@@ -329,9 +333,11 @@ def cmd_run(args) -> int:
                 raise UsageError(f"cannot write log {args.log!r}: {exc}") from None
             runner.add_listener(logger)
         if mirror_bus is not None:
+            from hostsim.canio import BusMirror
+
             runner.add_listener(BusMirror(mirror_bus))
         progress = None
-        if not args.no_progress:
+        if not args.no_progress and sys.stderr.isatty():  # tqdm shows nothing elsewhere
             from tqdm import tqdm
 
             bar = tqdm(
@@ -433,6 +439,17 @@ def main(argv=None) -> int:
     except UsageError as exc:
         print(f"exohil: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+
+
+class _VersionAction(argparse.Action):
+    """--version, looking the version up only when asked (importlib.metadata is slow)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, help="show the version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print("exohil " + _version())
+        parser.exit()
 
 
 def _version() -> str:

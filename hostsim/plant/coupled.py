@@ -103,7 +103,12 @@ stays below a tenth of that limit, and the structural modes (h omega < 0.004) ca
 error of (h omega)^2 / 24 < 1e-6 per radian and an energy wobble of order h omega
 (tests/hostsim/test_coupled_plant.py checks passivity against that bound). 100 us, as in
 independent.py, also keeps the Karnopp stick resolution unchanged; 25 us changes a free
-run's posture by less than 1e-4 rad.
+run's posture by less than 1e-4 rad. Runs (hostsim/system.py, RunConfig.plant_substep_us)
+use 200 us, which doubles each h omega above (LuGre presliding 0.34 at nominal mu, v; its
+h_crit is at least 0.38 ms over the drift's range): still inside the limits, at half the
+cost; against 100 us a 25 s default run's tracking error changes by under 0.01 mm rms and
+0.06 mm max, its rod extremes by under 0.15 mm, peak rod forces by under 1 %
+(tests/system/test_plant_substep.py).
 
 Cost: the platform in plain Python floats held in locals (numpy on 3-vectors would cost
 more than it computes), a plain loop over the four rods: geometry and strap force inline,
@@ -210,12 +215,9 @@ class CoupledPlant(ActuatorReadouts):
             if initial_lengths_m is None:
                 initial_posture_rad = (0.0, 0.0, 0.0)
             else:
-                from hostsim.twins.kinematics import fk
-
-                sol, _ok, _nfev, _res = fk(
-                    initial_lengths_m, geom=(np.array(self.a_pts), np.array(self.b_pts))
+                initial_posture_rad = _posture_for_lengths(
+                    initial_lengths_m, np.array(self.a_pts), np.array(self.b_pts)
                 )
-                initial_posture_rad = tuple(float(v) for v in sol)
         self._q = quaternion_from_posture(*initial_posture_rad)
         self._r = rotation_from_quaternion(self._q)
         self._om = tuple(float(v) for v in initial_angular_velocity_rad_s)
@@ -480,6 +482,33 @@ class CoupledPlant(ActuatorReadouts):
             self._peak_internal = fint
         if fint < self._min_internal:
             self._min_internal = fint
+
+
+def _posture_for_lengths(lengths_m, a, b) -> tuple[float, float, float]:
+    """Forward kinematics for the initial posture: the least-squares fit of the four rod
+    lengths (four lengths, three angles: they need not fit exactly), by Gauss-Newton from
+    neutral to machine precision; numpy only, as scipy.optimize costs half a second of
+    import, once per run."""
+    from hostsim.twins.kinematics import ik, jacobian
+
+    geom = (a, b)
+    target = np.asarray(lengths_m, dtype=float)
+    x = np.zeros(3)
+    res = ik(x, geom) - target
+    cost = float(res @ res)
+    for _ in range(100):
+        dx = np.linalg.lstsq(jacobian(x, geom), res, rcond=None)[0]
+        for _halving in range(40):  # a step is taken only if it lowers the residual
+            x_new = x - dx
+            res_new = ik(x_new, geom) - target
+            cost_new = float(res_new @ res_new)
+            if cost_new < cost:
+                break
+            dx = 0.5 * dx
+        else:
+            break  # no step lowers it: a minimum, to rounding
+        x, res, cost = x_new, res_new, cost_new
+    return tuple(float(v) for v in x)
 
 
 # -- the sub-step loop ------------------------------------------------------------------------
