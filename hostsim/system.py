@@ -28,7 +28,8 @@ from hostsim.plant.friction import LuGre, LuGreParams, default_friction_drift
 from hostsim.plant.independent import IndependentRodPlant
 from hostsim.plant.params import RodParams
 from hostsim.scenario import Scenario
-from hostsim.tuning import PdDesign, design_for_plant, design_pd
+from hostsim.trackers import tracker_config_for
+from hostsim.tuning import PdDesign
 from protocol import ids, units
 
 PLANTS = ("coupled", "independent")
@@ -50,6 +51,7 @@ class RunConfig:
     rod_params: RodParams = field(default_factory=RodParams)
     drive_config: DriveConfig = field(default_factory=DriveConfig)
     pd_design: PdDesign | None = None  # None: the design for the plant (hostsim/tuning.py)
+    tracker: str = "pd"  # or "backstepping" (hostsim/trackers.py)
     # fault specs (strings like "drop:0x182@3s+300ms" or hostsim.faults.FaultSpec), applied
     # by the lockstep runner (hostsim/faults/injector.py); their randomness is "faults.<i>"
     faults: tuple = ()
@@ -118,7 +120,7 @@ def attach_friction(plant, kind: str, rng: np.random.Generator) -> list:
 
 
 def controller_config(cfg: RunConfig, scenario: Scenario) -> ControllerConfig:
-    tracker = design_pd(cfg.rod_params, cfg.pd_design or design_for_plant(cfg.plant))
+    tracker = tracker_config_for(cfg)
     return ControllerConfig(tracker, scenario.reference, cycle_us=cfg.cycle_us)
 
 

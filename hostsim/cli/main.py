@@ -43,6 +43,7 @@ from hostsim.plant.coupled import CoupledParams, StrapParams, TrunkParams
 from hostsim.report import format_summary
 from hostsim.scenario import DEFAULT_SCENARIO, SCENARIOS
 from hostsim.system import FRICTIONS, PLANTS, RunConfig
+from hostsim.trackers import TRACKERS
 
 EXIT_USAGE = cli_verdict.EXIT_USAGE
 EXIT_INTERRUPTED = cli_verdict.EXIT_INTERRUPTED
@@ -177,6 +178,13 @@ def build_parser() -> OneLineParser:
         % StrapParams().stiffness_N_per_m,
     )
     run.add_argument(
+        "--tracker",
+        choices=TRACKERS,
+        default=RunConfig.tracker,
+        help="position tracker: parallel PD (default) or robust adaptive integral "
+        "backstepping (docs/control.md)",
+    )
+    run.add_argument(
         "--friction",
         choices=FRICTIONS,
         default=RunConfig.friction,
@@ -282,6 +290,7 @@ def cmd_run(args) -> int:
         bitrate=args.bitrate,
         plant=args.plant,
         friction=args.friction,
+        tracker=args.tracker,
         coupled=coupled,
         faults=tuple(args.fault),
     )
