@@ -2,8 +2,9 @@
 
     micropython tests/mpy_controller_replay.py REPO_ROOT EVENTS.json
 
-EVENTS.json: {"pd": [7 ints], "reference": ["rod_moves", [[repeat, [[duration_us, target_um],
-...]] x4]] or ["lumbar", ramp_us], "cycle_us": int,
+EVENTS.json: {"pd": [7 ints] or "backstepping": [BacksteppingConfig.args()],
+"reference": ["rod_moves", [[repeat, [[duration_us, target_um], ...]] x4]] or
+["lumbar", ramp_us], "cycle_us": int,
 "events": [["r", t, can_id, [bytes]] | ["s", t], ...]}. Prints one JSON
 list: for each "s" event, the frames the step returned as [can_id, [bytes]] lists, then
 the controller's telemetry at the end.
@@ -15,6 +16,7 @@ import sys
 sys.path.insert(0, sys.argv[1])
 
 from firmware import rehab_motion  # noqa: E402
+from firmware.backstepping import BacksteppingConfig  # noqa: E402
 from firmware.controller import ControllerConfig, ControllerNode  # noqa: E402
 from firmware.posture_reference import PostureMotion  # noqa: E402
 from firmware.rod_control import RodPdConfig  # noqa: E402
@@ -24,13 +26,16 @@ from protocol.frame import Frame  # noqa: E402
 with open(sys.argv[2]) as f:
     spec = json.load(f)
 
-pd = RodPdConfig(*spec["pd"])
+if "backstepping" in spec:
+    tracker = BacksteppingConfig(*spec["backstepping"])
+else:
+    tracker = RodPdConfig(*spec["pd"])
 kind, data = spec["reference"]
 if kind == "rod_moves":
     reference = RodMoves([MoveSequence([tuple(m) for m in moves], rep) for rep, moves in data])
 else:
     reference = PostureMotion(rehab_motion.lumbar(ramp_us=data))
-node = ControllerNode(ControllerConfig(pd, reference, cycle_us=spec["cycle_us"]))
+node = ControllerNode(ControllerConfig(tracker, reference, cycle_us=spec["cycle_us"]))
 outputs = []
 for event in spec["events"]:
     if event[0] == "r":

@@ -39,8 +39,8 @@ def replay_on_micropython(tmp_path, spec):
     return json.loads(proc.stdout)
 
 
-def _record(scenario, duration_s):
-    runner = LockstepRunner(scenario, RunConfig(duration_s=duration_s, seed=5))
+def _record(scenario, duration_s, tracker="pd"):
+    runner = LockstepRunner(scenario, RunConfig(duration_s=duration_s, seed=5, tracker=tracker))
     ctrl = runner.controller
     events, outputs = [], []
     receive, step = ctrl.receive, ctrl.step
@@ -60,18 +60,24 @@ def _record(scenario, duration_s):
     outputs.append(
         [ctrl.cycles_run, ctrl.phase, ctrl.ref_um, ctrl.torque_permille, ctrl.stale_rods]
     )
-    pd = ctrl.config.tracker
+    tc = ctrl.config.tracker
     ref = ctrl.config.reference
+    if tracker != "pd":
+        tracker_spec = {tracker: tc.args()}
+    else:
+        tracker_spec = {
+            "pd": [
+                tc.kp_permille_per_inc_q24,
+                tc.kd_permille_per_inc_s_q24,
+                tc.kv_permille_per_inc_s_q24,
+                tc.ka_permille_per_inc_s2_q24,
+                tc.coulomb_permille,
+                tc.coulomb_band_inc_s,
+                tc.torque_limit_permille,
+            ]
+        }
     spec = {
-        "pd": [
-            pd.kp_permille_per_inc_q24,
-            pd.kd_permille_per_inc_s_q24,
-            pd.kv_permille_per_inc_s_q24,
-            pd.ka_permille_per_inc_s2_q24,
-            pd.coulomb_permille,
-            pd.coulomb_band_inc_s,
-            pd.torque_limit_permille,
-        ],
+        **tracker_spec,
         "reference": (
             ["rod_moves", [[s.repeat, [list(m) for m in s.moves]] for s in ref.sequences]]
             if hasattr(ref, "sequences")
@@ -89,6 +95,18 @@ def _record(scenario, duration_s):
 def test_controller_replay_is_bit_exact_on_micropython(tmp_path, scenario):
     spec, outputs = _record(scenario(), 1.0)
     assert outputs[-1][1] == 2  # the recording reached RUN
+    replayed = replay_on_micropython(tmp_path, spec)
+    assert len(replayed) == len(outputs)
+    for i, (a, b) in enumerate(zip(outputs, replayed, strict=True)):
+        assert a == b, f"step {i} differs"
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.skipif(MICROPYTHON is None, reason="micropython binary not installed")
+def test_controller_with_backstepping_is_bit_exact_on_micropython(tmp_path):
+    # past the start ramp's first second, so the rods move and every law runs
+    spec, outputs = _record(lumbar(), 1.5, tracker="backstepping")
+    assert outputs[-1][1] == 2
     replayed = replay_on_micropython(tmp_path, spec)
     assert len(replayed) == len(outputs)
     for i, (a, b) in enumerate(zip(outputs, replayed, strict=True)):
