@@ -54,6 +54,7 @@ def test_run_prints_a_summary_table(capsys):
         (["run", "--bitrate", "5"], "bitrate"),
         (["run", "--mirror", "udp_multicast:239.0.0.1"], "refused"),
         (["run", "--frobnicate"], "unrecognized"),
+        (["run", "--tracker", "lqr"], "invalid choice"),
         ([], "a command is required"),
     ],
 )
