@@ -78,11 +78,19 @@ from protocol import ids
 N = ids.N_RODS
 ONE_Q16 = 1 << 16
 ONE_Q24 = 1 << 24
-HALF_Q32 = 1 << 31
 US_PER_S = 1000000
 W_MAX_INC_S = 1 << 22  # 1600 rad/s at the motor, above its no-load speed
 E2_MAX_INC_S = 1 << 24  # e2 as seen by the observer and the adaptive laws
 WS_SPAN = 5  # exp(-(w / ws)^2) is taken as 0 beyond 5 ws
+# rounding half up of a >> n, inlined in the hot path (int32.rshift_round's expression):
+# R<n> = 2^(n - 1)
+R8 = 1 << 7
+R12 = 1 << 11
+R16 = 1 << 15
+R20 = 1 << 19
+R30 = 1 << 29
+R32 = 1 << 31
+R40 = 1 << 39
 
 
 class BacksteppingConfig:
@@ -163,12 +171,12 @@ def friction_terms(c, w_inc_s):
         wa = W_MAX_INC_S
     xs = wa if wa < c.ws_span_inc_s else c.ws_span_inc_s
     ex_q30 = exp_neg_q30(-(((xs * xs) << 24) // c.ws2))
-    g_q16 = c.fc_permille_q16 + rshift_round(c.dfs_permille_q16 * ex_q30, 30)
+    g_q16 = c.fc_permille_q16 + ((c.dfs_permille_q16 * ex_q30 + R30) >> 30)
     adt_q16 = (c.k_adt_q32 * wa) // g_q16
     frac_q16 = div_round(adt_q16 << 16, ONE_Q16 + adt_q16)
-    s_q12 = c.sigma0_permille_per_inc_q12 - rshift_round(c.s1_per_dt_q16 * frac_q16, 20)
-    s1w_q16 = rshift_round(c.sigma1_permille_s_per_inc_q32 * w_inc_s, 16)
-    s1w_q16 = rshift_round(s1w_q16 * (ONE_Q16 - frac_q16), 16)
+    s_q12 = c.sigma0_permille_per_inc_q12 - ((c.s1_per_dt_q16 * frac_q16 + R20) >> 20)
+    s1w_q16 = (c.sigma1_permille_s_per_inc_q32 * w_inc_s + R16) >> 16
+    s1w_q16 = (s1w_q16 * (ONE_Q16 - frac_q16) + R16) >> 16
     return adt_q16, s_q12, s1w_q16
 
 
@@ -219,32 +227,32 @@ class Backstepping:
         vref = refs.vref_inc_s[rod]
         phi = self.phi_inc_us[rod]
         e2 = sat32(
-            ed + rshift_round(c.h1_per_s_q16 * e, 16) + rshift_round(c.h2_per_s_us_q40 * phi, 40)
+            ed + ((c.h1_per_s_q16 * e + R16) >> 16) + ((c.h2_per_s_us_q40 * phi + R40) >> 40)
         )
         av = sat32(
             refs.aref_inc_s2[rod]
-            + rshift_round(c.h1_per_s_q16 * ed, 16)
-            + rshift_round(c.h2_per_s2_q16 * e, 16)
+            + ((c.h1_per_s_q16 * ed + R16) >> 16)
+            + ((c.h2_per_s2_q16 * e + R16) >> 16)
         )
         adt_q16, s_q12, s1w_q16 = friction_terms(c, w)
         z = self.z_inc_q16[rod]
         mu = self.mu_q24[rod]
         v = self.v_q24[rod]
         zs_q28 = z * s_q12
-        s2w_q16 = rshift_round(c.sigma2_permille_s_per_inc_q32 * w, 16)
-        reg_mu_q16 = rshift_round(zs_q28, 12) + s1w_q16  # dF_f / dmu, pm
+        s2w_q16 = (c.sigma2_permille_s_per_inc_q32 * w + R16) >> 16
+        reg_mu_q16 = ((zs_q28 + R12) >> 12) + s1w_q16  # dF_f / dmu, pm
         force = meas.force_dN[rod]
         force_abs = force if force >= 0 else -force
         band = c.tb_band_inc_s
         acc = c.j_permille_per_inc_s2_q32 * av
         acc += c.ke_permille_per_inc_q32 * e
         acc += c.h4_permille_per_inc_s_q32 * e2
-        acc += rshift_round(mu * reg_mu_q16 + v * s2w_q16, 8)
+        acc += (mu * reg_mu_q16 + v * s2w_q16 + R8) >> 8
         acc += self.d_permille_q16[rod] << 16
         acc += c.tb_permille_per_dN_q32 * force
         acc += (c.tb_loss_permille_per_dN_q32 * force_abs * clamp(vref, -band, band)) // band
         acc += bias << 32
-        torque = sat32((acc + HALF_Q32) >> 32)
+        torque = sat32((acc + R32) >> 32)
         self.e2_inc_s[rod] = e2
         if not meas.fresh[rod]:
             return torque
@@ -254,20 +262,20 @@ class Backstepping:
         e2c = clamp(e2, -E2_MAX_INC_S, E2_MAX_INC_S)
         drive = w
         if not frozen:
-            inj = rshift_round(c.kz_inc_per_permille_q32 * rshift_round(e2c * s_q12, 12), 32)
+            inj = (c.kz_inc_per_permille_q32 * ((e2c * s_q12 + R12) >> 12) + R32) >> 32
             drive = sat32(w + inj)
-        dz_q16 = rshift_round(drive * c.dt_s_q32, 16)
+        dz_q16 = (drive * c.dt_s_q32 + R16) >> 16
         z = div_round((z + dz_q16) << 16, ONE_Q16 + adt_q16)
         self.z_inc_q16[rod] = clamp(z, -c.z_max_inc_q16, c.z_max_inc_q16)
         if frozen:
             return torque
         self.phi_inc_us[rod] = clamp(phi + e * c.dt_us, -c.phi_max_inc_us, c.phi_max_inc_us)
-        d = self.d_permille_q16[rod] + rshift_round(c.gd_dt_permille_per_inc_s_q32 * e2c, 16)
+        d = self.d_permille_q16[rod] + ((c.gd_dt_permille_per_inc_s_q32 * e2c + R16) >> 16)
         self.d_permille_q16[rod] = clamp(d, -c.d_max_permille_q16, c.d_max_permille_q16)
-        t_mu = rshift_round(e2c * reg_mu_q16, 16)
-        mu += rshift_round(c.gmu_dt_per_permille_inc_s_q56 * t_mu, 32)
+        t_mu = (e2c * reg_mu_q16 + R16) >> 16
+        mu += (c.gmu_dt_per_permille_inc_s_q56 * t_mu + R32) >> 32
         self.mu_q24[rod] = clamp(mu, c.mu_min_q24, c.mu_max_q24)
-        t_v = rshift_round(e2c * s2w_q16, 16)
-        v += rshift_round(c.gv_dt_per_permille_inc_s_q56 * t_v, 32)
+        t_v = (e2c * s2w_q16 + R16) >> 16
+        v += (c.gv_dt_per_permille_inc_s_q56 * t_v + R32) >> 32
         self.v_q24[rod] = clamp(v, c.v_min_q24, c.v_max_q24)
         return torque
