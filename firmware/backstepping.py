@@ -36,7 +36,10 @@ What we changed from the printed equations, and why:
 - Eq 60 has the unmeasurable z on its right-hand side; an observer can only use z^. With
   z^ there the observer error obeys z~' = -a z~ - gamma_z h3 e2 S, whose injection term is
   what cancels the mu z~ S term of V' (the identity under eq 65 is mu z - mu^ z^ =
-  mu z~ + mu~ z^, not mu z~ + mu~ z). gamma_z (1 in the paper) weighs the observer in V.
+  mu z~ + mu~ z^, not mu z~ + mu~ z). gamma_z weighs the observer in V: the paper's
+  gamma_z = 1 is not dimensionless (z and e2 have different units), and in our units it
+  would move z^ across its whole range in one cycle, so the host sets it from a time
+  constant (hostsim/tuning_backstepping.py).
 - Eq 65 writes e_ref where e_ref2 belongs (in -h3 h4 e^2 and h3 e D~); eq 66 is right.
 - Eq 69 claims more than V' <= 0 gives: V' is only semi-definite (no adaptation errors in
   it, and the z~ term vanishes at w = 0), so e -> 0 follows, convergence of the estimates
@@ -61,7 +64,12 @@ Discretisation, once per cycle of dt_us: the torque uses the estimates of the pr
 cycle; phi, D^, mu^, v^ are explicit Euler steps; the observer's linear part is a backward
 Euler step, z+ = (z + dt (w + L)) / (1 + a dt), unconditionally stable and, without the
 injection L, a convex combination of z and its steady state sgn(w) g / sigma0 (a dt
-reaches thousands in sliding).
+reaches thousands in sliding). The bristle rate in the friction terms is that step's mean,
+(w - a z) / (1 + a dt), so sigma1 enters S and the sigma1 w term as sigma1' = sigma1 /
+(1 + a dt): the plant's own choice (hostsim/plant/friction.py). With the instantaneous
+rate w - a z, sigma1 a would reach 10^4 pm/inc in sliding and turn a quarter-increment
+error of z^ or one velocity quantum into a full-scale torque kick (the first closed-loop
+trial diverged that way); for a dt -> 0 both are the paper's continuous law.
 
 Representation (all stored values int32, products 64-bit intermediates, every rescaling
 rounded half up by rshift_round, the divisions rounded by div_round or floored by //):

@@ -19,8 +19,10 @@ choice among four gains for three coefficients: h1 = lambda). Adaptation: in ste
 second error is e2 = dT / h4 for a torque mismatch dT, so a parameter whose regressor has
 size r converges at the rate gamma r^2 / h4; each gamma comes from a time constant tau:
 gamma_D = h4 / tau_D, gamma_mu = h4 / (tau_mu Fc^2) (the mu regressor is the Stribeck level
-in sliding), gamma_v = h4 / (tau_v (sigma2 w_v)^2) at a typical speed w_v. The observer's
-weight gamma_z is 1 in the paper.
+in sliding), gamma_v = h4 / (tau_v (sigma2 w_v)^2) at a typical speed w_v. The observer's injection
+gamma_z h3 e2 S corrects z~ at the rate gamma_z h3 mu S^2 / h4 by the same argument, so
+kz = gamma_z h3 = h4 / (tau_z sigma0^2) (S <= sigma0); the paper's gamma_z = 1 would be
+kz = 1 / k_e, 4e6 times larger here, and threw z^ across its range in one cycle.
 
 Friction: the plant's LuGre nominal set (hostsim/plant/friction.py), which the drifting
 mu, v multiply; the bounds on mu and v contain the plant's drift intervals (0.8-1.2,
