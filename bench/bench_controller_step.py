@@ -9,10 +9,12 @@ inputs (every received frame and every step call, as tests/mpy_controller_replay
 into a fresh firmware.controller.ControllerNode, here and under the `micropython` binary
 ($EXOHIL_MICROPYTHON or PATH), timing each call. Reported per interpreter, over the steps
 that ran a control cycle in RUN (measure, supervisor, posture reference, tracker, limit,
-pack): mean, 99th percentile and max of the step in us, the tracker's update alone (mean),
-the frame handling per cycle (receive calls, mean), and on MicroPython the heap in use after
-the build and the bytes a control step allocates (mean, gc disabled around the step). The
-replayed outputs are checked against the recorded ones (the replay is the same run).
+pack): min, mean, median, 99th percentile and max of the step in us (wall time: on a
+loaded machine the min and the median are the figures to read), the same of the tracker's
+update alone, the frame handling per cycle (receive calls, mean), and on MicroPython the
+heap in use after the build and the bytes a control step allocates (mean, gc disabled
+around the step). The replayed outputs are checked against the recorded ones (a checksum
+of every frame: the replay is the same run).
 Speed is measured here, never asserted in tests.
 """
 
@@ -58,9 +60,9 @@ def build(spec):
 
 def _stats(values):
     if not values:
-        return [0, 0, 0]
+        return [0, 0, 0, 0, 0]
     s = sorted(values)
-    return [sum(s) // len(s), s[(len(s) * 99) // 100], s[-1]]
+    return [s[0], sum(s) // len(s), s[len(s) // 2], s[(len(s) * 99) // 100], s[-1]]
 
 
 def checksum(h, frames):
@@ -117,12 +119,11 @@ def replay(spec):
             if IS_MPY:
                 alloc.append(a1 - a0)
         h = checksum(h, [(f.can_id, f.data) for f in frames])
-    n = len(tracker_us)
     return {
         "interpreter": sys.implementation.name,
         "control_steps": len(step_us),
-        "step_us_mean_p99_max": _stats(step_us),
-        "tracker_us_mean": sum(tracker_us) // n if n else 0,
+        "step_us_min_mean_median_p99_max": _stats(step_us),
+        "tracker_us_min_mean_median_p99_max": _stats(tracker_us),
         "receive_us_per_cycle_mean": sum(recv_us) // len(recv_us) if recv_us else 0,
         "heap_after_build_bytes": heap_after_build,
         "alloc_bytes_per_step_mean": sum(alloc) // len(alloc) if alloc else -1,

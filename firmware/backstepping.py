@@ -77,6 +77,14 @@ rounded half up by rshift_round, the divisions rounded by div_round or floored b
 - phi in inc us (phi_inc_us), z^ in inc Q16, mu^ and v^ Q24 (1.0 = 2^24), D^ in pm Q16;
 - gains carry their units and Q in their names; per-cycle gains include dt.
 g(w) uses fxmath.exp_neg_q30; (w / ws)^2 is clamped at 25 (exp(-25) is below 2^-30).
+
+Scaling and overflow (default design, 2 ms cycle; int32 inputs, |w| clamped at 2^22 inc/s,
+e2 at 2^24 inc/s in the laws): stored values are clamped (phi, estimates) or saturated
+(e2, torque) to their ranges; friction_terms returns a dt < 2^28 (Q16), S in
+[sigma0 - sigma1 / dt, sigma0] (Q12, < 2^18) and sigma1' w, whose size is at most
+sigma1 g / (sigma0 dt) ~ 100 pm (Q16, < 2^23). The largest intermediates are
+k_e e and h2 phi (< 2^58) and the v law's product (< 2^63): 64-bit, never stored. On
+MicroPython's 64-bit unix port values above 2^62 become long ints: slower, not different.
 """
 
 from firmware.fxmath import exp_neg_q30
