@@ -23,6 +23,7 @@ import json
 import sys
 
 IS_MPY = sys.implementation.name == "micropython"
+ALLOC_EVERY = 7  # sample the allocation of every 7th step (steps alternate SYNC / control)
 
 if IS_MPY:
     import time
@@ -74,8 +75,12 @@ def checksum(h, frames):
     return h
 
 
-def replay(spec):
-    """Replay the recorded events; the timings, with a checksum of every output frame."""
+def replay(spec, events):
+    """Replay the recorded events (an iterable: the child reads them one line at a time,
+    so that its heap holds the controller, not the recording); the timings, with a
+    checksum of every output frame. The garbage collector runs as it would on the target:
+    its pauses are part of the steps' times. Allocation is sampled on every ALLOC_EVERY-th
+    step, with the collector held off for that step."""
     from protocol.frame import Frame
 
     gc.collect()
@@ -94,7 +99,8 @@ def replay(spec):
     step_us, recv_us, alloc = [], [], []
     recv_acc = 0
     h = 0
-    for event in spec["events"]:
+    n_steps = 0
+    for event in events:
         if event[0] == "r":
             frame = Frame(event[2], bytes(event[3]))
             t0 = now_us()
@@ -102,21 +108,22 @@ def replay(spec):
             recv_acc += since_us(t0)
             continue
         cycles = node.cycles_run
-        if IS_MPY:
-            gc.collect()
+        n_steps += 1
+        sample = IS_MPY and n_steps % ALLOC_EVERY == 0
+        if sample:
             gc.disable()
             a0 = gc.mem_alloc()
         t0 = now_us()
         frames = node.step(event[1])
         dt = since_us(t0)
-        if IS_MPY:
+        if sample:
             a1 = gc.mem_alloc()
             gc.enable()
         if node.cycles_run != cycles and node.phase == 2:
             step_us.append(dt)
             recv_us.append(recv_acc)
             recv_acc = 0
-            if IS_MPY:
+            if sample:
                 alloc.append(a1 - a0)
         h = checksum(h, [(f.can_id, f.data) for f in frames])
     return {
@@ -192,12 +199,15 @@ def main_cpython(argv):
     want = 0
     for frames in recorded:
         want = checksum(want, frames)
-    results = [replay(spec)]
+    results = [replay(spec, spec["events"])]
     exe = os.environ.get("EXOHIL_MICROPYTHON") or shutil.which("micropython")
     if exe:
         with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "events.json"
-            path.write_text(json.dumps(spec))
+            path = Path(tmp) / "events.jsonl"
+            with path.open("w") as f:
+                f.write(json.dumps({k: v for k, v in spec.items() if k != "events"}) + "\n")
+                for event in spec["events"]:
+                    f.write(json.dumps(event) + "\n")
             proc = subprocess.run(
                 [exe, "-X", "heapsize=64M", __file__, "--child", str(root), str(path)],
                 capture_output=True,
@@ -217,9 +227,15 @@ def main_cpython(argv):
 
 def main_child(root, path):
     sys.path.insert(0, root)
+
+    def lines(f):
+        for line in f:
+            yield json.loads(line)
+
     with open(path) as f:
-        spec = json.load(f)
-    print(json.dumps(replay(spec)))
+        spec = json.loads(f.readline())
+        result = replay(spec, lines(f))
+    print(json.dumps(result))
 
 
 if __name__ == "__main__":

@@ -179,9 +179,9 @@ class BacksteppingConfig:
 
 
 def friction_terms(c, w_inc_s):
-    """The LuGre model's terms at speed w for configuration c: (a dt Q16, the step factor
-    a dt / (1 + a dt) Q16, S pm/inc Q12, sigma1' w pm Q16) with sigma1' = sigma1 / (1 + a dt)
-    (module docstring: the bristle rate is the backward Euler step's mean)."""
+    """The LuGre model's terms at speed w for configuration c: (a dt Q16, S pm/inc Q12,
+    sigma1' w pm Q16), S = sigma0 - sigma1' a and sigma1' = sigma1 / (1 + a dt) (module
+    docstring: the bristle rate is the backward Euler step's mean)."""
     wa = w_inc_s if w_inc_s >= 0 else -w_inc_s
     if wa > W_MAX_INC_S:
         wa = W_MAX_INC_S
