@@ -5,12 +5,12 @@ configuration (an object with `new()` and `torque_limit_permille`):
 - "pd": the parallel PD (firmware/rod_control.py), designed by hostsim/tuning.py for the
   plant (on the rotor for the coupled plant);
 - "backstepping": the robust adaptive integral backstepping tracker
-  (firmware/backstepping.py), designed by hostsim/tuning_backstepping.py for the run's
-  rod parameters and control cycle.
+  (firmware/backstepping.py), designed by hostsim/tuning_backstepping.py for the plant
+  (load-cell feedforward on the coupled plant only), the rod parameters and the cycle.
 """
 
+from hostsim import tuning_backstepping
 from hostsim.tuning import design_for_plant, design_pd
-from hostsim.tuning_backstepping import design_backstepping
 
 TRACKERS = ("pd", "backstepping")
 
@@ -21,5 +21,8 @@ def tracker_config_for(config):
     if config.tracker == "pd":
         return design_pd(config.rod_params, config.pd_design or design_for_plant(config.plant))
     if config.tracker == "backstepping":
-        return design_backstepping(config.rod_params, cycle_us=config.cycle_us)
+        design = tuning_backstepping.design_for_plant(config.plant)
+        return tuning_backstepping.design_backstepping(
+            config.rod_params, design, cycle_us=config.cycle_us
+        )
     raise ValueError("unknown tracker %r: use one of %s" % (config.tracker, ", ".join(TRACKERS)))

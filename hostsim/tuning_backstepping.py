@@ -4,10 +4,10 @@ Units of the result (`BacksteppingGains`, floats): the rod's, as the firmware wo
 positions in encoder increments (inc), speeds inc/s, torques in per mille of rated torque
 (pm), time in s. `to_config` rounds them into firmware/backstepping.py's integer formats.
 
-Which inertia: the rotor's alone, on either plant. The load cell measures the force behind
-the nut, inertial part included (the coupled plant's strap force, the independent plant's
-load force), and the law feeds it forward as T_b; what is left between torque and encoder
-is the rotor, its shaft friction and the screw's loss. This is also the coupled plant's
+Which inertia: on the coupled plant the rotor's alone. The load cell measures the strap
+force behind the nut, and the law feeds it forward as T_b; what is left between torque and
+encoder is the rotor, its shaft friction and the screw's loss. (The independent plant is
+the exception: `design_for_plant`.) This is also the coupled plant's
 reason for placing the PD on the rotor (hostsim/tuning.py): through the 20 kN/m straps the
 encoder sees the rotor alone at high frequency. Unlike the PD, the backstepping law does not
 have to push against the strap's spring: T_b takes the strap force out of the loop.
@@ -56,6 +56,21 @@ class BacksteppingDesign:
     phi_torque_permille: float = 300.0  # phi is clamped where h2 h4 phi reaches this
     torque_limit_permille: int = 3000
     loss_band_m_s: float = 2e-3  # boundary layer of the screw loss's sgn(v*)
+    # feed the load cell forward as T_b and place the loop on the rotor; False: no T_b, the
+    # loop on the rotor plus the rod's equivalent load mass (the independent plant)
+    load_cell_feedforward: bool = True
+
+
+def design_for_plant(plant: str) -> BacksteppingDesign:
+    """The coupled plant's straps make the load cell's force a smooth signal: fed forward,
+    it leaves the rotor alone in the loop. The independent plant's load is a rigid mass
+    whose inertial force the load cell reads too: fed forward a cycle late, it is a
+    delayed feedback of the rotor's own acceleration with gain m p^2 / J_rotor = 17, which
+    is unstable (measured: the rods oscillate within 0.2 s). There the loop is placed on
+    the reflected inertia and the load is left to the integral and D^."""
+    if plant == "independent":
+        return BacksteppingDesign(load_cell_feedforward=False)
+    return BacksteppingDesign()
 
 
 @dataclass(frozen=True)
@@ -100,7 +115,10 @@ def design_gains(
     lugre = lugre or LuGreParams()
     r = RAD_PER_INC
     t = NM_PER_PERMILLE
-    j = params.motor.rotor_inertia_kg_m2 * r / t
+    if design.load_cell_feedforward:
+        j = params.motor.rotor_inertia_kg_m2 * r / t
+    else:
+        j = params.reflected_inertia_kg_m2 * r / t
     lam = design.pole_rad_s
     h1 = lam
     h2 = lam * lam / 2
@@ -110,7 +128,7 @@ def design_gains(
     sigma2 = lugre.sigma2_Nm_s_per_rad * r / t
     w_v = design.v_speed_rad_s / r
     eta = params.screw.efficiency
-    tb = 0.1 * params.screw.m_per_rad / t
+    tb = 0.1 * params.screw.m_per_rad / t if design.load_cell_feedforward else 0.0
     return BacksteppingGains(
         dt_s=cycle_us * 1e-6,
         j=j,

@@ -16,9 +16,10 @@ from hypothesis import strategies as st
 from firmware.backstepping import BacksteppingConfig
 from firmware.cycle import RodMeasurements, RodReferences
 from firmware.int32 import INT32_MAX, INT32_MIN
+from hostsim.plant.params import RodParams
 from hostsim.runner import LockstepRunner, RunConfig
 from hostsim.scenario import lumbar
-from hostsim.tuning_backstepping import design_gains, to_config
+from hostsim.tuning_backstepping import design_for_plant, design_gains, to_config
 from hostsim.twins.backstepping import BacksteppingTwin
 
 GAINS = design_gains()
@@ -108,6 +109,15 @@ def test_the_design_places_a_triple_pole():
     coeffs = (g.h1 + g.h4 / j, g.h2 + g.k_e / j + g.h1 * g.h4 / j, g.h2 * g.h4 / j)
     lam = g.h1
     assert coeffs == pytest.approx((3 * lam, 3 * lam**2, lam**3), rel=1e-12)
+
+
+def test_the_independent_plant_design_has_no_load_feedforward_and_the_full_inertia():
+    coupled = design_gains(design=design_for_plant("coupled"))
+    independent = design_gains(design=design_for_plant("independent"))
+    params = RodParams()
+    ratio = params.reflected_inertia_kg_m2 / params.motor.rotor_inertia_kg_m2
+    assert coupled.tb > 0 and independent.tb == 0 and independent.tb_loss == 0
+    assert independent.j == pytest.approx(coupled.j * ratio)
 
 
 def test_config_round_trips_through_its_argument_list():

@@ -16,7 +16,7 @@ import pytest
 import hostsim.system as system
 from hostsim.cli import main as cli
 from hostsim.runner import LockstepRunner, RunConfig
-from hostsim.scenario import lumbar
+from hostsim.scenario import lumbar, rod_exercise
 from hostsim.tuning_backstepping import design_gains
 from hostsim.twins.backstepping import TwinTrackerConfig
 from protocol import units
@@ -76,3 +76,12 @@ def test_cli_runs_the_backstepping_tracker(capsys):
     argv = ["run", "--tracker", "backstepping", "--duration", "0.5", "--json", "--no-progress"]
     assert cli.main(argv) == 0
     assert json.loads(capsys.readouterr().out)["controller"]["tracker"] == "backstepping"
+
+
+def test_independent_plant_runs_without_load_cell_feedforward():
+    # its load cell reads the rigid load's inertia: fed forward a cycle late that is unstable
+    # (hostsim/tuning_backstepping.py design_for_plant), so that plant's design leaves it out
+    config = RunConfig(duration_s=2.0, plant="independent", tracker="backstepping")
+    result = LockstepRunner(rod_exercise(), config).run().as_dict()
+    assert result["controller_phase"] == "RUN"
+    assert all(rod["max_error_mm"] <= 0.03 for rod in result["rods"]), result["rods"]
