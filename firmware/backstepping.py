@@ -8,9 +8,11 @@ w = x' in inc/s, torques in per mille of rated torque, pm) the shaft obeys
     F_f  = mu z S(w) + (mu sigma1 + v sigma2) w,   S(w) = sigma0 - sigma1 a(w)
     z'   = w - a(w) z,   a(w) = sigma0 |w| / g(w),   g(w) = Fc + (Fs - Fc) exp(-(w / ws)^2)
 
-J is the rotor's inertia alone: the load cell measures everything behind the nut (the strap
-or the load, inertial part included), so the trunk's dynamics enter only through T_b. The
-drive closes the current loop, so the command u is a torque and the back-EMF term of the
+J and T_b's gain are configuration. On the coupled plant J is the rotor's inertia alone:
+the load cell measures the strap force behind the nut, so the trunk's dynamics enter only
+through T_b (on the independent plant the host sets T_b's gain to 0 and J to the rotor plus
+the reflected load: hostsim/tuning_backstepping.py design_for_plant). The drive closes the
+current loop, so the command u is a torque and the back-EMF term of the
 paper's eq 64 (Km Ke / Ra) w cancels: the bracket of eq 64 is what we send.
 
 The law (e = x* - x, phi = integral of e, e2 the second backstepping error):
