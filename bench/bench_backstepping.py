@@ -55,9 +55,11 @@ def run_benchmarks(n):
         for _ in range(m):
             bs.update(meas, refs, torques)
 
+    out = [0, 0, 0]
+
     def b_friction(m):
         for _ in range(m):
-            friction_terms(bs_config, 20000)
+            friction_terms(bs_config, 20000, out)
 
     def b_exp(m):
         for _ in range(m):

@@ -180,10 +180,12 @@ class BacksteppingConfig:
         return Backstepping(self)
 
 
-def friction_terms(c, w_inc_s):
-    """The LuGre model's terms at speed w for configuration c: (a dt Q16, S pm/inc Q12,
-    sigma1' w pm Q16), S = sigma0 - sigma1' a and sigma1' = sigma1 / (1 + a dt) (module
-    docstring: the bristle rate is the backward Euler step's mean)."""
+def friction_terms(c, w_inc_s, out):
+    """The LuGre model's terms at speed w for configuration c, into out[0:3]: a dt Q16,
+    S pm/inc Q12 and sigma1' w pm Q16, with S = sigma0 - sigma1' a and sigma1' =
+    sigma1 / (1 + a dt) (module docstring: the bristle rate is the backward Euler step's
+    mean). A caller's list rather than a returned tuple: the control step allocates
+    nothing here (MicroPython would allocate a tuple per rod and cycle)."""
     wa = w_inc_s if w_inc_s >= 0 else -w_inc_s
     if wa > W_MAX_INC_S:
         wa = W_MAX_INC_S
@@ -194,8 +196,9 @@ def friction_terms(c, w_inc_s):
     frac_q16 = div_round(adt_q16 << 16, ONE_Q16 + adt_q16)
     s_q12 = c.sigma0_permille_per_inc_q12 - ((c.s1_per_dt_q16 * frac_q16 + R20) >> 20)
     s1w_q16 = (c.sigma1_permille_s_per_inc_q32 * w_inc_s + R16) >> 16
-    s1w_q16 = (s1w_q16 * (ONE_Q16 - frac_q16) + R16) >> 16
-    return adt_q16, s_q12, s1w_q16
+    out[0] = adt_q16
+    out[1] = s_q12
+    out[2] = (s1w_q16 * (ONE_Q16 - frac_q16) + R16) >> 16
 
 
 class Backstepping:
@@ -214,6 +217,7 @@ class Backstepping:
         self.v_q24 = [ONE_Q24] * N
         self.d_permille_q16 = [0] * N
         self.e2_inc_s = [0] * N  # last cycle's second error (telemetry, tests)
+        self._friction = [0, 0, 0]  # friction_terms' output, reused every rod and cycle
 
     def reset(self, meas):
         """A run starts: no integral, bristles relaxed, nominal friction, no disturbance."""
@@ -252,7 +256,11 @@ class Backstepping:
             + ((c.h1_per_s_q16 * ed + R16) >> 16)
             + ((c.h2_per_s2_q16 * e + R16) >> 16)
         )
-        adt_q16, s_q12, s1w_q16 = friction_terms(c, w)
+        fr = self._friction
+        friction_terms(c, w, fr)
+        adt_q16 = fr[0]
+        s_q12 = fr[1]
+        s1w_q16 = fr[2]
         z = self.z_inc_q16[rod]
         mu = self.mu_q24[rod]
         v = self.v_q24[rod]
