@@ -70,10 +70,13 @@ class ParallelPd:
     """Tracker `pd` with synchronisation `parallel`: each rod on its own PD law.
 
     Tracker interface (what the controller's pipeline calls, every tracker has it):
-    `reset(meas)` when a run starts, `update(meas, refs, torques)` once per cycle in RUN,
-    filling `torques` (four per mille values, within +-torque_limit_permille), and the
-    per-rod `saturated` flags of the last update. meas is a firmware.cycle.RodMeasurements,
-    refs a firmware.cycle.RodReferences.
+    `reset(meas)` when a run starts, `update(meas, refs, torques, bias_permille=None)` once
+    per cycle in RUN, filling `torques` (four per mille values, within
+    +-torque_limit_permille), and the per-rod `saturated` flags of the last update. meas is
+    a firmware.cycle.RodMeasurements, refs a firmware.cycle.RodReferences. bias_permille,
+    if given, is four per mille values added to each rod's law before the saturation (a
+    synchronisation law's torques, firmware/synchronisation.py), so the saturation flags
+    see the final command.
     """
 
     name = "pd"
@@ -86,7 +89,7 @@ class ParallelPd:
         for rod in range(N):
             self.saturated[rod] = False
 
-    def update(self, meas, refs, torques):
+    def update(self, meas, refs, torques, bias_permille=None):
         c = self.config
         limit = c.torque_limit_permille
         for rod in range(N):
@@ -98,5 +101,7 @@ class ParallelPd:
                 meas.position_inc[rod],
                 meas.velocity_inc_s[rod],
             )
+            if bias_permille is not None:
+                torque += bias_permille[rod]
             self.saturated[rod] = torque > limit or torque < -limit
             torques[rod] = clamp(torque, -limit, limit)

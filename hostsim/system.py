@@ -28,6 +28,7 @@ from hostsim.plant.friction import LuGre, LuGreParams, default_friction_drift
 from hostsim.plant.independent import IndependentRodPlant
 from hostsim.plant.params import RodParams
 from hostsim.scenario import Scenario
+from hostsim.sync_design import synchronised
 from hostsim.tuning import PdDesign, design_for_plant, design_pd
 from protocol import ids, units
 
@@ -53,6 +54,8 @@ class RunConfig:
     # fault specs (strings like "drop:0x182@3s+300ms" or hostsim.faults.FaultSpec), applied
     # by the lockstep runner (hostsim/faults/injector.py); their randomness is "faults.<i>"
     faults: tuple = ()
+    # synchronisation strategy added to the tracker (firmware/synchronisation.py)
+    sync: str = "parallel"
 
 
 class RandomStreams:
@@ -119,6 +122,7 @@ def attach_friction(plant, kind: str, rng: np.random.Generator) -> list:
 
 def controller_config(cfg: RunConfig, scenario: Scenario) -> ControllerConfig:
     tracker = design_pd(cfg.rod_params, cfg.pd_design or design_for_plant(cfg.plant))
+    tracker = synchronised(tracker, cfg)
     return ControllerConfig(tracker, scenario.reference, cycle_us=cfg.cycle_us)
 
 
