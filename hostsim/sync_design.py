@@ -42,7 +42,8 @@ COUPLING_NORM = {
     "mean_deviation_coupling": 1.5,
 }
 FRICTION_SPREAD = 0.4  # mu drifts in 0.8..1.2 (hostsim/plant/friction.py default drift)
-BOUNDARY_ERROR_M = 50e-6  # the boundary layer: sat(s/phi) is linear within 0.05 mm
+BOUNDARY_ERROR_M = 200e-6  # the boundary layer: sat(s/phi) is linear within 0.2 mm (measured:
+# 0.05 mm chatters, a 30 Hz ripple in the rod forces; 0.5 mm gives away synchronisation)
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """The `exohil` command line.
 
     exohil run [--duration S] [--seed N] [--log FILE] [--json] [--scenario NAME]
-               [--bitrate BPS] [--mirror INTERFACE[:CHANNEL]]
+               [--bitrate BPS] [--mirror INTERFACE[:CHANNEL]] [--sync NAME]
     exohil dump -o FILE.log|.asc|.blf|.trc|.csv [--format F] [--scenario boot|nominal|fault]
     exohil budget [--rate HZ] [--bitrate BPS] [--fd --data-bitrate BPS] [--json]
     exohil ik ALPHA BETA GAMMA [--json]      exohil fk L1 L2 L3 L4 [--json]
@@ -9,6 +9,7 @@
     exohil firmware build -o DIR
     exohil scenarios [--json]
     exohil faults [--json]                   (run --fault SPEC, repeatable: docs/faults.md)
+    exohil compare [--scenario NAME] [--plant P] [--seeds N] [--tracker T] [--plot DIR] [--json]
 
 Exit status (docs/cli.md): 0 ok; 1 the command ran but its result failed a check (a run
 that never tracked, ended FAILED or STOPPED unasked, or left the stroke; fk lengths that no
@@ -30,6 +31,7 @@ import sys
 
 from hostsim.cli import args as cli_args
 from hostsim.cli import budget as cli_budget
+from hostsim.cli import compare as cli_compare
 from hostsim.cli import dump as cli_dump
 from hostsim.cli import faults as cli_faults
 from hostsim.cli import firmware as cli_firmware
@@ -42,6 +44,7 @@ from hostsim.cli import verdict as cli_verdict
 from hostsim.plant.coupled import CoupledParams, StrapParams, TrunkParams
 from hostsim.report import format_summary
 from hostsim.scenario import DEFAULT_SCENARIO, SCENARIOS
+from hostsim.sync_design import STRATEGIES
 from hostsim.system import FRICTIONS, PLANTS, RunConfig
 
 EXIT_USAGE = cli_verdict.EXIT_USAGE
@@ -183,6 +186,13 @@ def build_parser() -> OneLineParser:
         help="shaft friction: Coulomb + viscous, or modified LuGre with drift",
     )
     run.add_argument(
+        "--sync",
+        choices=STRATEGIES,
+        default=RunConfig.sync,
+        help="synchronisation of the four rods added to the tracker (default parallel: "
+        "none; docs/synchronisation.md)",
+    )
+    run.add_argument(
         "--fault",
         type=cli_faults.fault_spec,
         action="append",
@@ -211,6 +221,7 @@ def build_parser() -> OneLineParser:
     cli_plot.register(sub)
     cli_scenarios.register(sub)
     cli_faults.register(sub)
+    cli_compare.register(sub)
     return parser
 
 
@@ -284,6 +295,7 @@ def cmd_run(args) -> int:
         friction=args.friction,
         coupled=coupled,
         faults=tuple(args.fault),
+        sync=args.sync,
     )
     try:
         runner = LockstepRunner(scenario, config)
