@@ -4,7 +4,8 @@
 
 EVENTS.json: {"pd": [7 ints], "reference": ["rod_moves", [[repeat, [[duration_us, target_um],
 ...]] x4]] or ["lumbar", ramp_us], "cycle_us": int,
-"events": [["r", t, can_id, [bytes]] | ["s", t], ...]}. Prints one JSON
+"events": [["r", t, can_id, [bytes]] | ["s", t], ...], optional "sync": [the name of a
+firmware.synchronisation config class, [its ints]] (the tracker then synchronised)}. Prints one JSON
 list: for each "s" event, the frames the step returned as [can_id, [bytes]] lists, then
 the controller's telemetry at the end.
 """
@@ -14,7 +15,7 @@ import sys
 
 sys.path.insert(0, sys.argv[1])
 
-from firmware import rehab_motion  # noqa: E402
+from firmware import rehab_motion, synchronisation  # noqa: E402
 from firmware.controller import ControllerConfig, ControllerNode  # noqa: E402
 from firmware.posture_reference import PostureMotion  # noqa: E402
 from firmware.rod_control import RodPdConfig  # noqa: E402
@@ -25,6 +26,9 @@ with open(sys.argv[2]) as f:
     spec = json.load(f)
 
 pd = RodPdConfig(*spec["pd"])
+if spec.get("sync"):
+    name, args = spec["sync"]
+    pd = synchronisation.SynchronisedTrackerConfig(pd, getattr(synchronisation, name)(*args))
 kind, data = spec["reference"]
 if kind == "rod_moves":
     reference = RodMoves([MoveSequence([tuple(m) for m in moves], rep) for rep, moves in data])

@@ -39,8 +39,21 @@ def replay_on_micropython(tmp_path, spec):
     return json.loads(proc.stdout)
 
 
-def _record(scenario, duration_s):
-    runner = LockstepRunner(scenario, RunConfig(duration_s=duration_s, seed=5))
+SYNC_ARGS = {
+    "MasterSlaveConfig": ("kp_permille_per_inc_q24", "kd_permille_per_inc_s_q24", "limit_permille"),
+    "MeanDeviationCouplingConfig": (
+        "c_per_s_q16",
+        "kp_permille_per_inc_q24",
+        "kd_permille_per_inc_s_q24",
+        "rho_permille",
+        "phi_inc_s",
+        "limit_permille",
+    ),
+}
+
+
+def _record(scenario, duration_s, sync="parallel"):
+    runner = LockstepRunner(scenario, RunConfig(duration_s=duration_s, seed=5, sync=sync))
     ctrl = runner.controller
     events, outputs = [], []
     receive, step = ctrl.receive, ctrl.step
@@ -61,8 +74,15 @@ def _record(scenario, duration_s):
         [ctrl.cycles_run, ctrl.phase, ctrl.ref_um, ctrl.torque_permille, ctrl.stale_rods]
     )
     pd = ctrl.config.tracker
+    sync_spec = None
+    if sync != "parallel":
+        config = pd.sync
+        name = type(config).__name__
+        sync_spec = [name, [getattr(config, field) for field in SYNC_ARGS[name]]]
+        pd = pd.tracker
     ref = ctrl.config.reference
     spec = {
+        "sync": sync_spec,
         "pd": [
             pd.kp_permille_per_inc_q24,
             pd.kd_permille_per_inc_s_q24,
@@ -85,10 +105,16 @@ def _record(scenario, duration_s):
 
 @pytest.mark.timeout(300)
 @pytest.mark.skipif(MICROPYTHON is None, reason="micropython binary not installed")
-@pytest.mark.parametrize("scenario", [rod_exercise, lumbar], ids=["rod-moves", "lumbar"])
-def test_controller_replay_is_bit_exact_on_micropython(tmp_path, scenario):
-    spec, outputs = _record(scenario(), 1.0)
+@pytest.mark.parametrize(
+    "scenario, sync",
+    [(rod_exercise, "parallel"), (lumbar, "parallel"), (lumbar, "mean_deviation_coupling")],
+    ids=["rod-moves", "lumbar", "lumbar-mean-deviation"],
+)
+def test_controller_replay_is_bit_exact_on_micropython(tmp_path, scenario, sync):
+    spec, outputs = _record(scenario(), 1.0, sync)
     assert outputs[-1][1] == 2  # the recording reached RUN
+    if sync != "parallel":
+        assert spec["sync"][0] == "MeanDeviationCouplingConfig"
     replayed = replay_on_micropython(tmp_path, spec)
     assert len(replayed) == len(outputs)
     for i, (a, b) in enumerate(zip(outputs, replayed, strict=True)):

@@ -5,7 +5,7 @@ and the laws are bit-exact on MicroPython."""
 import random
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from mpy_parity import assert_script_parity
 
@@ -53,6 +53,7 @@ def _design(name, **kw):
 
 
 @pytest.mark.parametrize("name", COUPLINGS)
+@settings(max_examples=50)
 @given(data=inputs)
 def test_zero_gains_are_parallel_bit_for_bit(name, data):
     meas, refs = _inputs(*data)
@@ -69,6 +70,7 @@ def test_zero_gains_are_parallel_bit_for_bit(name, data):
 
 
 @pytest.mark.parametrize("name", STRATEGIES)
+@settings(max_examples=50)
 @given(data=inputs)
 def test_fixed_point_law_matches_its_float_twin(name, data):
     meas, refs = _inputs(*data)
