@@ -119,7 +119,7 @@ def plot_comparison(result, out_dir: str) -> list[str]:
         ax.axhline(0.0, color="black", lw=0.5)
         shade(ax)
         ax.set_title(run.tracker_name + (" (PD baseline)" if name == BASELINE else ""))
-        _finish(ax, "tracking error [mm]", ncol=3)
+        _finish(ax, "tracking error [mm]", ncol=3, xlabel=ax is axes[-1])
     fig.suptitle("Fig 11 - tracking errors (reference - plant): %s" % where)
     save(fig, "fig11_tracking_errors.png")
 
@@ -143,8 +143,9 @@ def plot_comparison(result, out_dir: str) -> list[str]:
     return paths
 
 
-def _finish(ax, ylabel, ncol):
-    ax.set_xlabel("time [s]")
+def _finish(ax, ylabel, ncol, xlabel=True):
+    if xlabel:
+        ax.set_xlabel("time [s]")
     ax.set_ylabel(ylabel)
     ax.grid(True, lw=0.3, alpha=0.6)
     lo, hi = ax.get_ylim()
