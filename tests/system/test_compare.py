@@ -125,3 +125,32 @@ def test_run_sync_selects_the_strategy(capsys):
     assert json.loads(capsys.readouterr().out)["controller"]["tracker"] == "pd+relative_coupling"
     assert cli.main([*argv, "--sync", "nope"]) == 2
     assert "--sync" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("sync", ["master_slave", "mean_deviation_coupling"])
+def test_zero_coupling_gains_run_as_parallel_frame_for_frame(sync, monkeypatch):
+    from hostsim import sync_design
+    from hostsim.runner import LockstepRunner, RunConfig
+    from hostsim.scenario import rod_exercise
+
+    def torques(config):
+        runner = LockstepRunner(rod_exercise(), config)
+        seen = []
+
+        class Probe:
+            def on_control(self, node):
+                seen.append((node.tracker.name, list(node.torque_permille)))
+
+        runner.add_probe(Probe())
+        runner.run()
+        return seen
+
+    plain = torques(RunConfig(duration_s=0.8))
+    design = sync_design.design_sync
+    monkeypatch.setattr(
+        sync_design, "design_sync", lambda *a, **k: design(*a, **k, zero_gains=True)
+    )
+    zero = torques(RunConfig(duration_s=0.8, sync=sync))
+    assert zero[-1][0] == "pd+" + sync
+    assert [t for _, t in zero] == [t for _, t in plain]
+    assert any(any(t) for _, t in plain)  # the run tracked: torques were not all zero
