@@ -19,13 +19,14 @@ Strategies (each class docstring gives its law and its source):
 
 Linear strategies: u_i = (kp eps_i + kd deps_i) >> 24 with eps_i the strategy's
 synchronisation error, gains Q24 per mille per inc (per inc/s), as firmware/rod_control.py;
-products are 64-bit intermediates rounded half up, u_syn saturated to +-limit_permille. The
-mean of four errors is kept exact by working in quarter increments (4 e_i - sum e_j). With
+products are 64-bit intermediates rounded half up, u_syn saturated to +-limit_permille; the
+errors and the sliding variable are stored saturated to int32. The mean of four errors is
+kept exact by working in quarter increments (4 e_i - sum e_j). With
 zero gains every strategy gives u_syn = 0 exactly, i.e. the parallel controller bit for bit.
 Gains are configuration, designed on the host from the plant (hostsim/sync_design.py).
 """
 
-from firmware.int32 import clamp
+from firmware.int32 import clamp, sat32
 from firmware.rod_control import GAIN_HALF, GAIN_Q
 from protocol import ids
 
@@ -44,10 +45,10 @@ STRATEGIES = (
 
 
 def tracking_errors(meas, refs, e_inc, de_inc_s):
-    """Fill each rod's tracking error (inc) and its derivative (inc/s)."""
+    """Fill each rod's tracking error (inc) and its derivative (inc/s), saturated to int32."""
     for rod in range(N):
-        e_inc[rod] = refs.ref_inc[rod] - meas.position_inc[rod]
-        de_inc_s[rod] = refs.vref_inc_s[rod] - meas.velocity_inc_s[rod]
+        e_inc[rod] = sat32(refs.ref_inc[rod] - meas.position_inc[rod])
+        de_inc_s[rod] = sat32(refs.vref_inc_s[rod] - meas.velocity_inc_s[rod])
 
 
 def _check_limit(limit_permille):
@@ -254,7 +255,7 @@ class MeanDeviationCoupling(_Coupling):
         for rod in range(N):
             eps_q2 = N * e[rod] - sum_e  # quarter increments: 4 (e_i - mean)
             deps_q2 = N * de[rod] - sum_de
-            s_q2 = ((c.c_per_s_q16 * eps_q2 + C_HALF) >> C_Q) + deps_q2
+            s_q2 = sat32(((c.c_per_s_q16 * eps_q2 + C_HALF) >> C_Q) + deps_q2)
             self.s_q2_inc_s[rod] = s_q2
             acc = c.kp_permille_per_inc_q24 * eps_q2 + c.kd_permille_per_inc_s_q24 * deps_q2
             u = (acc + QUARTER_HALF) >> QUARTER_Q
