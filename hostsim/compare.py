@@ -36,6 +36,7 @@ from hostsim.runner import LockstepRunner
 from hostsim.scenario import SCENARIOS
 from hostsim.sync_design import STRATEGIES
 from hostsim.system import RunConfig
+from protocol import ids
 
 BASELINE = "pd_baseline"
 BASE_TRACKER = "pd"
@@ -103,8 +104,6 @@ class _Probe:
         self._stages = [getattr(a, "stage", None) for a in acts]
 
     def on_frame(self, frame, now_us, _sender):
-        from protocol import ids
-
         if frame.can_id != ids.SYNC:
             return
         plant = self.plant
@@ -140,12 +139,12 @@ class RunFigures:
     traces: dict | None = None
 
 
-def _rms(x) -> float:
-    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else float("nan")
+def _rms(x) -> float | None:
+    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else None
 
 
-def _max_abs(x) -> float:
-    return float(np.max(np.abs(x))) if len(x) else float("nan")
+def _max_abs(x) -> float | None:
+    return float(np.max(np.abs(x))) if len(x) else None
 
 
 def run_one(
@@ -183,11 +182,11 @@ def run_one(
     platform = result.platform
     figures = {
         "rms_tracking_error_mm": max(_rms(e[:, rod]) for rod in range(4)) if len(e) else None,
-        "max_tracking_error_mm": _max_abs(e) if len(e) else None,
-        "rms_sync_error_mm": _rms(sync12) if len(e) else None,
-        "max_sync_error_mm": _max_abs(sync12) if len(e) else None,
-        "rms_mean_deviation_mm": _rms(dev) if len(e) else None,
-        "max_mean_deviation_mm": _max_abs(dev) if len(e) else None,
+        "max_tracking_error_mm": _max_abs(e),
+        "rms_sync_error_mm": _rms(sync12),
+        "max_sync_error_mm": _max_abs(sync12),
+        "rms_mean_deviation_mm": _rms(dev),
+        "max_mean_deviation_mm": _max_abs(dev),
         "posture_error_deg": float(np.degrees(np.max(posture))) if len(posture) else None,
         "rms_posture_error_deg": float(np.degrees(_rms(posture))) if len(posture) else None,
         "peak_internal_force_N": platform["peak_internal_force_N"] if platform else None,
@@ -196,6 +195,8 @@ def run_one(
         "saturated_cycles": sum(1 for v in probe.saturated.values() if v),
         "stopped_runs": 1 if result.controller_phase != "RUN" else 0,
     }
+    if not len(e):
+        figures["stopped_runs"] = 1  # never tracked: as good as stopped
     rods = [
         {"rod": rod + 1, "rms_error_mm": _rms(e[:, rod]), "max_error_mm": _max_abs(e[:, rod])}
         for rod in range(4)
@@ -262,11 +263,19 @@ class Comparison:
             entry = dict(figures)
             entry["tracker"] = runs[0].tracker_name
             entry["rods"] = _rods_over_seeds(runs)
-            entry["stop_reasons"] = [r.stop_reason for r in runs if r.stop_reason]
+            entry["stop_reasons"] = [
+                "seed %d: %s" % (seed, _why_stopped(r))
+                for seed, r in zip(self.seeds, runs, strict=True)
+                if r.figures["stopped_runs"]
+            ]
             if name in self.same_run:
                 entry["same_run_as"] = self.same_run[name]
             strategies[name] = entry
-        ranked = [n for n in self.strategies if n != BASELINE]
+        ranked = [
+            n
+            for n in self.strategies
+            if n != BASELINE and self.strategies[n]["rms_sync_error_mm"] is not None
+        ]
         ranked.sort(key=lambda n: self.strategies[n]["rms_sync_error_mm"])
         return {
             "scenario": self.scenario,
@@ -277,20 +286,28 @@ class Comparison:
             "duration_s": self.duration_s,
             "disturbance": self.disturbance,
             "strategies": strategies,
-            "ranking_by_rms_sync_error": ranked,
+            "ranking_by_rms_sync_error": ranked,  # the strategies that tracked
         }
+
+
+def _why_stopped(run: RunFigures) -> str:
+    if run.stop_reason:
+        return run.stop_reason
+    if run.phase == "RUN":
+        return "never tracked"
+    return "ended in phase %s without tracking" % run.phase
 
 
 def _rods_over_seeds(runs: list[RunFigures]) -> list[dict]:
     rods = []
     for rod in range(4):
-        rms = [r.rods[rod]["rms_error_mm"] for r in runs]
-        mx = [r.rods[rod]["max_error_mm"] for r in runs]
+        rms = [r.rods[rod]["rms_error_mm"] for r in runs if r.rods[rod]["rms_error_mm"] is not None]
+        mx = [r.rods[rod]["max_error_mm"] for r in runs if r.rods[rod]["max_error_mm"] is not None]
         rods.append(
             {
                 "rod": rod + 1,
-                "rms_error_mm": float(np.sqrt(np.mean(np.square(rms)))),
-                "max_error_mm": float(max(mx)),
+                "rms_error_mm": float(np.sqrt(np.mean(np.square(rms)))) if rms else None,
+                "max_error_mm": float(max(mx)) if mx else None,
             }
         )
     return rods

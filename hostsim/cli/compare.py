@@ -11,8 +11,8 @@ deviation_coupling, mean_deviation_coupling). --plot DIR writes the paper's Figu
 for our system (hostsim/compare_plot.py). docs/synchronisation.md explains the figures.
 
 Exit status: 0; 1 when a run was stopped by the supervisor or never tracked (the figures
-are printed anyway, a line on stderr says which); 2 a bad argument (an unknown tracker
-among them), one line.
+are printed anyway, one line on stderr per such run, `exohil: compare: run stopped: ...`);
+2 a bad argument (an unknown tracker among them), one line.
 """
 
 import json
@@ -170,7 +170,7 @@ def cmd_compare(args) -> int:
 
         out["plots"] = plot_comparison(result, args.plot)
     if args.json:
-        print(json.dumps(out, sort_keys=True, allow_nan=False, default=_no_nan))
+        print(json.dumps(out, sort_keys=True, allow_nan=False))
     else:
         print(format_table(out))
     sys.stdout.flush()
@@ -185,13 +185,9 @@ def cmd_compare(args) -> int:
     return 1 if failed else 0
 
 
-def _no_nan(value):
-    raise TypeError("not JSON: %r" % (value,))
-
-
 def format_table(out: dict) -> str:
     lines = [
-        "exohil compare: scenario %s, %s plant, %s friction, tracker %s, seeds %s, %.1f s each"
+        "exohil compare: scenario %s, %s plant, %s friction, tracker %s, seeds %s, %g s each"
         % (
             out["scenario"],
             out["plant"],
@@ -222,7 +218,7 @@ def format_table(out: dict) -> str:
                 cells.append("%11s" % (fmt % value))
         lines.append(" ".join(cells))
     lines.append("")
-    lines.append("ranked by sync12 rms: " + " < ".join(out["ranking_by_rms_sync_error"]))
+    lines.append("ranked by sync12 rms: " + (" < ".join(out["ranking_by_rms_sync_error"]) or "-"))
     if "plots" in out:
         lines.append("plots: " + ", ".join(out["plots"]))
     return "\n".join(lines)

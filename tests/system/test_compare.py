@@ -154,3 +154,16 @@ def test_zero_coupling_gains_run_as_parallel_frame_for_frame(sync, monkeypatch):
     assert zero[-1][0] == "pd+" + sync
     assert [t for _, t in zero] == [t for _, t in plain]
     assert any(any(t) for _, t in plain)  # the run tracked: torques were not all zero
+
+
+def test_runs_that_never_track_fail_the_comparison(capsys):
+    argv = ["compare", "--tracker", "pd", "--duration", "0.01", "--json", "--no-progress"]
+    assert cli.main([*argv, "--plant", "independent"]) == 1
+    captured = capsys.readouterr()
+    result = json.loads(captured.out)
+    for entry in result["strategies"].values():
+        assert entry["stopped_runs"] == 1
+        assert entry["rms_tracking_error_mm"] is None
+    lines = captured.err.splitlines()
+    assert len(lines) == 5  # parallel is the baseline's run: reported once
+    assert all("without tracking" in line for line in lines)
