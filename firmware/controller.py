@@ -39,7 +39,8 @@ The pipeline (`_control`), in a fixed order:
               run checks (firmware/supervisor.py)
   reference   the reference source at the SYNC instant, in encoder units
   tracker     four rods at once (firmware/rod_control.py ParallelPd, or any tracker with
-              the same interface), so coupling laws fit
+              the same interface), so coupling laws fit: firmware/synchronisation.py
+              wraps a tracker with a synchronisation strategy
   limit       the supervisor bounds every torque
   pack        RPDO1 (controlword, target torque) per drive
 
