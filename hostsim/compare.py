@@ -32,7 +32,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hostsim.runner import LockstepRunner
 from hostsim.scenario import SCENARIOS
 from hostsim.sync_design import STRATEGIES
 from hostsim.system import RunConfig
@@ -157,6 +156,8 @@ def run_one(
     keep_traces: bool = False,
     progress=None,
 ) -> RunFigures:
+    from hostsim.runner import LockstepRunner  # here: `exohil --help` needs no runner
+
     scenario = SCENARIOS[scenario_name]()
     config = RunConfig(
         duration_s=duration_s,
