@@ -132,7 +132,12 @@ def plot_comparison(result, out_dir: str) -> list[str]:
         s12 = e[:, 0] - e[:, 1]
         ok = np.isfinite(s12)
         colour, style = STRATEGY_STYLE[name]
-        label = "%s  rms %.3f mm" % (run.tracker_name, np.sqrt(np.mean(s12[ok] ** 2)))
+        who = run.tracker_name
+        if name == BASELINE:
+            who = "pd baseline (pd, parallel)"
+        elif "+" not in who:
+            who += "+parallel"
+        label = "%s  rms %.3f mm" % (who, np.sqrt(np.mean(s12[ok] ** 2)))
         lw = 1.4 if name == PROPOSAL else 0.9
         ax.plot(run.traces["time_s"], s12, color=colour, ls=style, lw=lw, label=label)
     ax.axhline(0.0, color="black", lw=0.5)
