@@ -5,7 +5,8 @@
 EVENTS.json: {"pd": [7 ints] or "backstepping": [BacksteppingConfig.args()],
 "reference": ["rod_moves", [[repeat, [[duration_us, target_um], ...]] x4]] or
 ["lumbar", ramp_us], "cycle_us": int,
-"events": [["r", t, can_id, [bytes]] | ["s", t], ...]}. Prints one JSON
+"events": [["r", t, can_id, [bytes]] | ["s", t], ...], optional "sync": [the name of a
+firmware.synchronisation config class, [its ints]] (the tracker then synchronised)}. Prints one JSON
 list: for each "s" event, the frames the step returned as [can_id, [bytes]] lists, then
 the controller's telemetry at the end.
 """
@@ -15,7 +16,7 @@ import sys
 
 sys.path.insert(0, sys.argv[1])
 
-from firmware import rehab_motion  # noqa: E402
+from firmware import rehab_motion, synchronisation  # noqa: E402
 from firmware.backstepping import BacksteppingConfig  # noqa: E402
 from firmware.controller import ControllerConfig, ControllerNode  # noqa: E402
 from firmware.posture_reference import PostureMotion  # noqa: E402
@@ -30,6 +31,11 @@ if "backstepping" in spec:
     tracker = BacksteppingConfig(*spec["backstepping"])
 else:
     tracker = RodPdConfig(*spec["pd"])
+if spec.get("sync"):
+    name, args = spec["sync"]
+    tracker = synchronisation.SynchronisedTrackerConfig(
+        tracker, getattr(synchronisation, name)(*args)
+    )
 kind, data = spec["reference"]
 if kind == "rod_moves":
     reference = RodMoves([MoveSequence([tuple(m) for m in moves], rep) for rep, moves in data])

@@ -1,7 +1,7 @@
 """The `exohil` command line.
 
     exohil run [--duration S] [--seed N] [--log FILE] [--json] [--scenario NAME]
-               [--bitrate BPS] [--mirror INTERFACE[:CHANNEL]]
+               [--bitrate BPS] [--mirror INTERFACE[:CHANNEL]] [--sync NAME]
     exohil dump -o FILE.log|.asc|.blf|.trc|.csv [--format F] [--scenario boot|nominal|fault]
     exohil budget [--rate HZ] [--bitrate BPS] [--fd --data-bitrate BPS] [--json]
     exohil ik ALPHA BETA GAMMA [--json]      exohil fk L1 L2 L3 L4 [--json]
@@ -13,6 +13,7 @@
     exohil replay TRACE --as controller|drives [--json]            (docs/check.md)
     exohil campaign FILE.toml [--workers N] [--scheduler local-dask|tcp://H:P] [-o RESULTS] ...
     exohil bench [--quick] [--json] [-o FILE] (speed benchmarks: docs/bench.md)
+    exohil compare [--scenario NAME] [--plant P] [--seeds N] [--tracker T] [--plot DIR] [--json]
 
 Exit status (docs/cli.md): 0 ok; 1 the command ran but its result failed a check (a run
 that never tracked, ended FAILED or STOPPED unasked, or left the stroke; fk lengths that no
@@ -37,6 +38,7 @@ from hostsim.cli import bench as cli_bench
 from hostsim.cli import budget as cli_budget
 from hostsim.cli import campaign as cli_campaign
 from hostsim.cli import check as cli_check
+from hostsim.cli import compare as cli_compare
 from hostsim.cli import dump as cli_dump
 from hostsim.cli import faults as cli_faults
 from hostsim.cli import firmware as cli_firmware
@@ -50,6 +52,7 @@ from hostsim.cli import verdict as cli_verdict
 from hostsim.plant.coupled import CoupledParams, StrapParams, TrunkParams
 from hostsim.report import format_summary
 from hostsim.scenario import DEFAULT_SCENARIO, SCENARIOS
+from hostsim.sync_design import STRATEGIES
 from hostsim.system import FRICTIONS, PLANTS, RunConfig
 from hostsim.trackers import TRACKERS
 
@@ -199,6 +202,13 @@ def build_parser() -> OneLineParser:
         help="shaft friction: Coulomb + viscous, or modified LuGre with drift",
     )
     run.add_argument(
+        "--sync",
+        choices=STRATEGIES,
+        default=RunConfig.sync,
+        help="synchronisation of the four rods added to the tracker (default parallel: "
+        "none; docs/synchronisation.md)",
+    )
+    run.add_argument(
         "--fault",
         type=cli_faults.fault_spec,
         action="append",
@@ -231,6 +241,7 @@ def build_parser() -> OneLineParser:
     cli_replay.register(sub)
     cli_campaign.register(sub)
     cli_bench.register(sub)
+    cli_compare.register(sub)
     return parser
 
 
@@ -304,6 +315,7 @@ def run_config(args):
         tracker=args.tracker,
         coupled=coupled,
         faults=tuple(args.fault),
+        sync=args.sync,
     )
     return scenario, config
 

@@ -39,8 +39,23 @@ def replay_on_micropython(tmp_path, spec):
     return json.loads(proc.stdout)
 
 
-def _record(scenario, duration_s, tracker="pd"):
-    runner = LockstepRunner(scenario, RunConfig(duration_s=duration_s, seed=5, tracker=tracker))
+SYNC_ARGS = {
+    "MasterSlaveConfig": ("kp_permille_per_inc_q24", "kd_permille_per_inc_s_q24", "limit_permille"),
+    "MeanDeviationCouplingConfig": (
+        "c_per_s_q16",
+        "kp_permille_per_inc_q24",
+        "kd_permille_per_inc_s_q24",
+        "rho_permille",
+        "phi_inc_s",
+        "limit_permille",
+    ),
+}
+
+
+def _record(scenario, duration_s, tracker="pd", sync="parallel"):
+    runner = LockstepRunner(
+        scenario, RunConfig(duration_s=duration_s, seed=5, tracker=tracker, sync=sync)
+    )
     ctrl = runner.controller
     events, outputs = [], []
     receive, step = ctrl.receive, ctrl.step
@@ -61,6 +76,12 @@ def _record(scenario, duration_s, tracker="pd"):
         [ctrl.cycles_run, ctrl.phase, ctrl.ref_um, ctrl.torque_permille, ctrl.stale_rods]
     )
     tc = ctrl.config.tracker
+    sync_spec = None
+    if sync != "parallel":
+        config = tc.sync
+        name = type(config).__name__
+        sync_spec = [name, [getattr(config, field) for field in SYNC_ARGS[name]]]
+        tc = tc.tracker
     ref = ctrl.config.reference
     if tracker != "pd":
         tracker_spec = {tracker: tc.args()}
@@ -78,6 +99,7 @@ def _record(scenario, duration_s, tracker="pd"):
         }
     spec = {
         **tracker_spec,
+        "sync": sync_spec,
         "reference": (
             ["rod_moves", [[s.repeat, [list(m) for m in s.moves]] for s in ref.sequences]]
             if hasattr(ref, "sequences")
@@ -91,10 +113,16 @@ def _record(scenario, duration_s, tracker="pd"):
 
 @pytest.mark.timeout(300)
 @pytest.mark.skipif(MICROPYTHON is None, reason="micropython binary not installed")
-@pytest.mark.parametrize("scenario", [rod_exercise, lumbar], ids=["rod-moves", "lumbar"])
-def test_controller_replay_is_bit_exact_on_micropython(tmp_path, scenario):
-    spec, outputs = _record(scenario(), 1.0)
+@pytest.mark.parametrize(
+    "scenario, sync",
+    [(rod_exercise, "parallel"), (lumbar, "parallel"), (lumbar, "mean_deviation_coupling")],
+    ids=["rod-moves", "lumbar", "lumbar-mean-deviation"],
+)
+def test_controller_replay_is_bit_exact_on_micropython(tmp_path, scenario, sync):
+    spec, outputs = _record(scenario(), 1.0, sync=sync)
     assert outputs[-1][1] == 2  # the recording reached RUN
+    if sync != "parallel":
+        assert spec["sync"][0] == "MeanDeviationCouplingConfig"
     replayed = replay_on_micropython(tmp_path, spec)
     assert len(replayed) == len(outputs)
     for i, (a, b) in enumerate(zip(outputs, replayed, strict=True)):
@@ -103,10 +131,12 @@ def test_controller_replay_is_bit_exact_on_micropython(tmp_path, scenario):
 
 @pytest.mark.timeout(300)
 @pytest.mark.skipif(MICROPYTHON is None, reason="micropython binary not installed")
-def test_controller_with_backstepping_is_bit_exact_on_micropython(tmp_path):
+@pytest.mark.parametrize("sync", ["parallel", "mean_deviation_coupling"])
+def test_controller_with_backstepping_is_bit_exact_on_micropython(tmp_path, sync):
     # past the start ramp's first second, so the rods move and every law runs
-    spec, outputs = _record(lumbar(), 1.5, tracker="backstepping")
+    spec, outputs = _record(lumbar(), 1.5, tracker="backstepping", sync=sync)
     assert outputs[-1][1] == 2
+    assert "backstepping" in spec and (sync == "parallel") == (spec["sync"] is None)
     replayed = replay_on_micropython(tmp_path, spec)
     assert len(replayed) == len(outputs)
     for i, (a, b) in enumerate(zip(outputs, replayed, strict=True)):
