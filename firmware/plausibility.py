@@ -13,10 +13,18 @@ once a cycle; `fault()` returns (kind, rod) of the first implausible sensor or (
 - FROZEN_ENCODER: `frozen_cycles` fresh positions in a row all equal while a TPDO2 received
   during that run says the motor turns at `frozen_speed_inc_s` or more (a rod at 2 mm/s moves
   16 000 increments a second, about 33 per cycle: it cannot read the same increment twice).
-- TORQUE: a fresh torque actual further than `torque_tolerance_permille` from each of the
-  last three commands (the TPDO2 sample belongs to this SYNC or the one before, and the torque
-  then in force was commanded one or two cycles earlier). A motor producing torque of the
-  opposite sign (runaway) differs by twice the command.
+- TORQUE: a fresh torque actual off each of the last three commands (the TPDO2 sample
+  belongs to this SYNC or the one before, and the torque then in force was commanded one or
+  two cycles earlier): further from command c than min(`torque_tolerance_permille`,
+  |c| + `torque_floor_permille`). A motor producing torque of the opposite sign (runaway)
+  differs by 2|c|, so it is found at the first TPDO2 once |c| exceeds the floor (10 per
+  mille, 2.7 N at the rod), whatever the command's size: a fixed tolerance alone (100 per
+  mille) missed a runaway held at low torque for as long as the loop took to wind it up
+  (616 ms). A healthy drive's torque actual lies between 0 and the command (it lags, or the
+  current or bus voltage limits it), never beyond |c| on the other side of it: on the
+  healthy scenarios the distance never exceeded |c| (measured: at most |c| + 0 per mille).
+  Below the floor a reversed torque is too small to move the rod against its friction (15
+  mNm, 160 per mille) and cannot be told from rounding.
 - LOAD_CELL_VS_TORQUE: the load cell against the force the motor's torque actual makes on
   the screw, F = T 2 pi eta / lead (RE 30 rated 94 mNm, 2 mm/rev, eta 0.9: 2.658 dN per per
   mille, rounded to 2658/1000), beyond `load_cell_tolerance_dN` on `load_cell_samples`
@@ -122,17 +130,25 @@ class Plausibility:
             self.run_speed_inc_s[rod] = speed
         actual = meas.torque_actual_permille[rod]
         if self._commands >= 3:
+            tolerance = self.config.torque_tolerance_permille
+            floor = self.config.torque_floor_permille
             best = -1
+            near = False  # within some recent command's own allowance
             for h in self.history:
-                d = actual - h[rod]
+                command = h[rod]
+                d = actual - command
                 if d < 0:
                     d = -d
                 if best < 0 or d < best:
                     best = d
+                allowed = command if command >= 0 else -command
+                allowed += floor
+                if allowed > tolerance:
+                    allowed = tolerance
+                if d <= allowed:
+                    near = True
             self.torque_error_permille[rod] = best
-            self.torque_off[rod] = (
-                self.torque_off[rod] + 1 if best > self.config.torque_tolerance_permille else 0
-            )
+            self.torque_off[rod] = 0 if near else self.torque_off[rod] + 1
         force_dN = (
             actual * FORCE_DN_PER_PERMILLE_NUM + (FORCE_DN_PER_PERMILLE_DEN >> 1)
         ) // FORCE_DN_PER_PERMILLE_DEN

@@ -230,6 +230,7 @@ STUCK_CYCLES = 25  # 50 ms of identical load cell readings
 FROZEN_CYCLES = 3  # 3 identical positions in a row (6 ms) ...
 FROZEN_SPEED_UM_S = 2000  # ... while the drive reports 2 mm/s or more
 TORQUE_TOLERANCE_PERMILLE = 100
+TORQUE_FLOOR_PERMILLE = 10  # below it a reversed torque cannot be told from rounding
 TORQUE_SAMPLES = 1
 LOAD_CELL_TOLERANCE_DN = 1500
 LOAD_CELL_SAMPLES = 2
@@ -271,6 +272,7 @@ class SupervisorConfig:
         frozen_cycles=FROZEN_CYCLES,
         frozen_speed_inc_s=None,
         torque_tolerance_permille=TORQUE_TOLERANCE_PERMILLE,
+        torque_floor_permille=TORQUE_FLOOR_PERMILLE,
         torque_samples=TORQUE_SAMPLES,
         load_cell_tolerance_dN=LOAD_CELL_TOLERANCE_DN,
         load_cell_samples=LOAD_CELL_SAMPLES,
@@ -336,6 +338,8 @@ class SupervisorConfig:
             raise ValueError("plausibility cycles, samples and speeds must be positive")
         if min(torque_tolerance_permille, load_cell_tolerance_dN, load_cell_samples) < 1:
             raise ValueError("plausibility tolerances must be positive")
+        if not 0 <= torque_floor_permille <= torque_tolerance_permille:
+            raise ValueError("torque_floor_permille must be 0..torque_tolerance_permille")
         self.rom_limits_urad = tuple(rom_limits_urad)
         self.strap_N_m = strap_N_m
         self.fk_iterations = fk_iterations
@@ -344,6 +348,7 @@ class SupervisorConfig:
         self.frozen_cycles = frozen_cycles
         self.frozen_speed_inc_s = frozen_speed_inc_s
         self.torque_tolerance_permille = torque_tolerance_permille
+        self.torque_floor_permille = torque_floor_permille
         self.torque_samples = torque_samples
         self.load_cell_tolerance_dN = load_cell_tolerance_dN
         self.load_cell_samples = load_cell_samples

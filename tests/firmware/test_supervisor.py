@@ -388,6 +388,25 @@ def test_a_motor_producing_torque_of_the_opposite_sign_is_a_runaway():
     assert sup.categories == [CAT_HOLD, CAT_TORQUE_OFF, CAT_HOLD, CAT_HOLD]
 
 
+@pytest.mark.parametrize("sign", [1, -1])
+def test_a_runaway_at_low_torque_stops_once_the_command_passes_the_floor(sign):
+    """A reversed torque is found at any size above the floor (10 per mille), not only
+    beyond the fixed tolerance (100): 2|c| off the command c, allowed |c| + floor."""
+    c = SupervisorConfig(3000)
+    floor = c.torque_floor_permille
+    assert floor < c.torque_tolerance_permille
+    at = sign * floor
+    cmd = (0, at, 0, 0)
+    assert _run(Supervisor(c), 100, _tpdo2_every_10(torque=-at), cmd)[0] == STOP_NONE
+    cmd = (0, at + sign, 0, 0)
+    code, cycles = _run(Supervisor(c), 100, _tpdo2_every_10(torque=-at - sign), cmd)
+    assert (code, cycles) == (STOP_TORQUE_IMPLAUSIBLE, 10)
+    # a healthy drive lags or saturates: between 0 and the command, never flagged
+    for actual in (0, (at + sign) // 2, at + sign):
+        cmd = (0, at + sign, 0, 0)
+        assert _run(Supervisor(c), 100, _tpdo2_every_10(torque=actual), cmd)[0] == STOP_NONE
+
+
 def test_a_load_cell_off_the_motor_torques_force_stops_on_the_second_sample():
     c = SupervisorConfig(3000)
     tol = c.load_cell_tolerance_dN
