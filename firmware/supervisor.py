@@ -86,9 +86,11 @@ of the stop) and the other rods keep their category.
 Reset: the operator's reset in STOPPED is refused (the controller counts it in
 `refused_resets` and says so in the stop text) while `cause_persists`: lost feedback
 (stale TPDO1 or heartbeat), rod speed or force beyond its limit, the posture's residual
-beyond the fight tolerance (after a force fight, and after a position jump: an encoder left
-offset by its jump leaves the lengths fitting no posture), a load cell still repeating its
-reading (the monitors keep running while stopped, `observe`). Causes seen only in motion
+beyond the fight tolerance (after a force fight), a load cell still repeating its reading
+(the monitors keep running while stopped, `observe`). After a position jump every reset is
+refused: the encoder may be left offset, and an offset shows in the posture's residual at
+only about a quarter of its size, so nothing seen at rest can clear it; the way back is to
+re-home the drive (restart the system, whose boot homes the drives). Causes seen only in motion
 (frozen encoder, torque, load cell vs torque) or events (overrun, a drive's fault, which the
 drive's own
 fault reset refuses while it persists) cannot be re-evaluated at rest: the reset is taken
@@ -538,8 +540,13 @@ class Supervisor:
                 if _above(meas.force_dN[r], c.rod_force_limit_dN):
                     return True
             return False
-        if code in (STOP_FORCE_FIGHT, STOP_SENSOR_JUMP):
-            # a jump that left the encoder offset leaves the lengths fitting no posture
+        if code == STOP_SENSOR_JUMP:
+            # an encoder that jumped may be left offset: one rod's offset shows in the
+            # posture's residual at about a quarter of its size (16 mm left 4.2 mm, inside
+            # the fight tolerance), so no check at rest can clear it: the position is not
+            # trusted again until the drive is re-homed (a new boot of the system)
+            return True
+        if code == STOP_FORCE_FIGHT:
             return self.posture.residual_um > c.fight_tolerance_um
         if code == STOP_STUCK_LOAD_CELL:
             return self.plausibility.same_force[rod] >= c.stuck_cycles

@@ -22,11 +22,21 @@ Stable names (kept compatible; property-based tests build spec strings against t
 - `KINDS`: kind name -> `Kind` with `.description`, `.syntax()`, `.target`, `.value`,
   `.duration`, `.example`, `.as_dict()` (what `exohil faults --json` prints).
 - `format_time_us(t_us)`: the canonical time text (3s, 300ms, 250us).
+- `with_time(text, t_us) -> FaultSpec`: a spec written without its @TIME
+  (`push:1+200ms:300N`) scheduled at t_us (Session.inject's "now").
 - The outcome (the JSON `injected` objects) is described in hostsim/faults/outcome.py.
 The injector itself (hostsim/faults/injector.py) is the runner's business.
 """
 
 from hostsim.faults.kinds import KINDS, Kind
-from hostsim.faults.spec import FaultSpec, FaultSpecError, format_time_us, parse_spec
+from hostsim.faults.spec import FaultSpec, FaultSpecError, format_time_us, parse_spec, with_time
 
-__all__ = ["KINDS", "FaultSpec", "FaultSpecError", "Kind", "format_time_us", "parse_spec"]
+__all__ = [
+    "KINDS",
+    "FaultSpec",
+    "FaultSpecError",
+    "Kind",
+    "format_time_us",
+    "parse_spec",
+    "with_time",
+]

@@ -275,3 +275,41 @@ def as_spec(item) -> FaultSpec:
     if isinstance(item, FaultSpec):
         return item
     return parse_spec(item)
+
+
+def with_time(text: str, t_us: int) -> FaultSpec:
+    """A spec written without its time (`KIND[:TARGET][+DURATION][:VALUE]`, e.g.
+    `encoder-freeze:2`, `push:1+200ms:300N`) scheduled at t_us; a spec with its @TIME is
+    parsed as it is. The kind says whether the field after KIND is a target or a value: a
+    kind without a target takes it as its value, one without a value as its target, and
+    one with both as its target when it reads as one (a drive 1..4, `controller`, an axis, a
+    CAN id), as `parse_spec` would."""
+    if not isinstance(text, str):
+        raise FaultSpecError("a fault spec is a string, got %r" % (text,))
+    text = text.strip()
+    if "@" in text:
+        return parse_spec(text)
+    head, plus, tail = text.partition("+")
+    name, _, rest = head.partition(":")
+    kind = KINDS.get(name)
+    if kind is None:
+        _fail(text, "unknown kind %r: one of %s (`exohil faults`)" % (name, ", ".join(KINDS)))
+    fields = rest.split(":") if rest else []
+    target = []
+    if (
+        fields
+        and kind.target != k.NONE
+        and (kind.value == k.NO_VALUE or _reads_as_target(kind, fields[0]))
+    ):
+        target = [fields.pop(0)]
+    when = format_time_us(t_us) + (plus + tail if plus else "")
+    values = "".join(":" + v for v in fields)
+    return parse_spec(":".join([name] + target) + "@" + when + values)
+
+
+def _reads_as_target(kind, field: str) -> bool:
+    try:
+        _target(kind, field, field)
+    except FaultSpecError:
+        return False
+    return True

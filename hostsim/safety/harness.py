@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from firmware import rehab_motion
+from firmware.controller import PHASE_NAMES
 from firmware.posture_reference import PostureMotion
 from firmware.trajectory import MoveSequence, RodMoves
 from hostsim.canio import FrameLogger
@@ -307,7 +308,8 @@ class Session:
         plant = self.runner.plant
         drives = self.runner.drives
         k = self._mm_per_rad
-        telemetry = self.runner.controller.telemetry()
+        controller = self.runner.controller
+        # every millisecond: raw numbers only (the phase's name is looked up in outcome())
         self._rows.append(
             (
                 self._t_us * 1e-6,
@@ -315,8 +317,8 @@ class Session:
                 [plant.motor_speed_rad_s(r) * k for r in range(4)],
                 [plant.rod_force_N(r) for r in range(4)],
                 [drives[r].stage.mode for r in range(4)],
-                telemetry["phase"],
-                telemetry["stop_code"],
+                controller.phase,
+                controller.supervisor.stop_code,
             )
         )
 
@@ -344,11 +346,9 @@ class Session:
         """Inject a fault now: spec without its time (`encoder-freeze:2`, `push:1+200ms:300N`)
         or with one at or after now. Returns the spec as scheduled (with its time), which the
         outcome's case lists, so that a saved case replays it."""
-        from hostsim.faults import format_time_us, parse_spec
+        from hostsim.faults import with_time
 
-        if "@" not in spec:
-            spec = _with_time(spec, format_time_us(self._t_us))
-        text = parse_spec(spec).text
+        text = with_time(spec, self._t_us).text
         self.runner.inject(text)
         self.injected_specs.append(text)
         return text
@@ -367,32 +367,11 @@ class Session:
             speed_mm_s=np.array([r[2] for r in rows]).reshape(-1, 4),
             force_N=np.array([r[3] for r in rows]).reshape(-1, 4),
             stage=np.array([r[4] for r in rows], dtype=np.int8).reshape(-1, 4),
-            phase=[r[5] for r in rows],
+            phase=[PHASE_NAMES[r[5]] for r in rows],
             stop_code=np.array([r[6] for r in rows], dtype=np.int32),
             result=self.runner.result(self._wall_s).as_dict(),
             frames=list(self.tape.frames),
         )
-
-
-def _with_time(spec: str, time_text: str) -> str:
-    """KIND[:TARGET][+DURATION][:VALUE] -> KIND[:TARGET]@TIME[+DURATION][:VALUE]."""
-    if "+" in spec:
-        head, tail = spec.split("+", 1)
-        return "%s@%s+%s" % (head, time_text, tail)
-    parts = spec.split(":")
-    kind = parts[0]
-    rest = parts[1:]
-    target = []
-    if rest and not _is_value(rest[0]):
-        target = [rest.pop(0)]
-    head = ":".join([kind] + target)
-    return head + "@" + time_text + "".join(":" + v for v in rest)
-
-
-def _is_value(text: str) -> bool:
-    """A spec field that is a value (a number with an optional unit), not a target; targets
-    are a drive number alone, `controller`, a CAN id 0x... or an axis."""
-    return not (text in ("1", "2", "3", "4", "controller", "x", "y", "z") or text[:2] == "0x")
 
 
 def run_case(case: SafetyCase) -> Outcome:

@@ -519,6 +519,19 @@ def test_a_reset_is_refused_while_the_cause_persists():
     assert not sup.cause_persists(meas)
 
 
+def test_every_reset_after_a_position_jump_is_refused_until_re_homed():
+    """An offset left by a jump shows in the residual at a quarter of its size: a posture
+    that fits perfectly at rest is no evidence the encoder is right again."""
+    sup = Supervisor(SupervisorConfig(3000))
+    meas = healthy()
+    meas.velocity_inc_s[1] = sup.config.max_physical_speed_inc_s + 1
+    assert sup.check(meas) == STOP_SENSOR_JUMP
+    meas = healthy()
+    sup.observe(meas)
+    assert sup.posture.residual_um <= sup.config.fight_tolerance_um
+    assert sup.cause_persists(meas)
+
+
 def test_a_rod_stopped_beyond_its_hard_stroke_may_only_come_back():
     sup = Supervisor(SupervisorConfig(3000, **ISOLATED))
     hard = sup.config.hard_max_inc

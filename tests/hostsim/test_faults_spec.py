@@ -5,7 +5,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hostsim.faults import KINDS, FaultSpec, FaultSpecError, format_time_us, parse_spec
+from hostsim.faults import (
+    KINDS,
+    FaultSpec,
+    FaultSpecError,
+    format_time_us,
+    parse_spec,
+    with_time,
+)
 from hostsim.faults import kinds as k
 
 ISSUE_EXAMPLES = {  # the issue's own examples, with what they must mean
@@ -168,3 +175,37 @@ def test_spec_text_spec_round_trip(spec):
 @given(st.integers(0, 7 * 24 * 3600 * 1_000_000))
 def test_time_text_round_trip(t_us):
     assert parse_spec("sync-loss@" + format_time_us(t_us)).t_us == t_us
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("encoder-freeze:2", "encoder-freeze:2@1.5s"),
+        ("push:1+200ms:300N", "push:1@1.5s+200ms:300N"),
+        ("encoder-jump:3:-5mm", "encoder-jump:3@1.5s:-5mm"),
+        ("overrun:10ms", "overrun@1.5s:10ms"),  # no target: the field is the value
+        ("drop:0x182+50ms:0.5", "drop:0x182@1.5s+50ms:0.5"),
+        ("controller-crash", "controller-crash@1.5s"),
+        ("push-trunk:y:30Nm", "push-trunk:y@1.5s:30Nm"),
+        ("runaway:4@2s", "runaway:4@2s"),  # a time given is kept
+    ],
+)
+def test_a_spec_without_its_time_is_scheduled_at_the_given_one(text, expected):
+    assert with_time(text, 1_500_000).text == expected
+
+
+@given(st.sampled_from(sorted(KINDS)), st.integers(0, 10**9))
+def test_every_example_without_its_time_comes_back_at_the_new_one(name, t_us):
+    spec = parse_spec(KINDS[name].example)
+    head, _, tail = spec.text.partition("@")
+    when, plus, rest = tail.partition("+")
+    _, colon, value = when.partition(":")
+    untimed = head + (plus + rest if plus else "") + (colon + value if colon else "")
+    again = with_time(untimed, t_us)
+    assert again == FaultSpec(spec.kind, spec.target, t_us, spec.duration_us, spec.value)
+
+
+def test_with_time_refuses_what_parse_spec_refuses():
+    for text in ("nonsense:2", "push:9:300N", "overrun:7", "drop:0.5"):  # drop needs a target
+        with pytest.raises(FaultSpecError):
+            with_time(text, 0)
