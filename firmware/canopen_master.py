@@ -2,7 +2,9 @@
 
 Owns what the controller knows of each drive's communication state: whether it has booted,
 its NMT state from its heartbeat, its CiA 402 state from the statusword of its last TPDO1,
-and whether that TPDO1 belongs to the current cycle. Real-time work (SYNC, PDOs) and the
+and whether that TPDO1 belongs to the current cycle (with a SYNC counter, 0x1019 > 0, only
+a TPDO1 whose statusword bits 14-15 echo the current SYNC's counter does: a late one is
+counted in `late_tpdo1` and leaves the rod stale). Real-time work (SYNC, PDOs) and the
 asynchronous NMT work are kept apart: `on_frame` only records, the controller's cycle
 decides.
 
@@ -101,6 +103,7 @@ class CanopenMaster:
         self.sync_counter_overflow = sync_counter_overflow
         self.cycle = -1
         self.rejected_frames = 0
+        self.late_tpdo1 = 0  # TPDO1 whose SYNC counter echo is not the current SYNC's
         self.ignored_frames = [0] * len(IGNORED_REASONS)
         self.emcy_log = []  # (now_us, node_id, error_code), bounded
         self.emcy_log_max = 32
@@ -140,6 +143,12 @@ class CanopenMaster:
                 self.rejected_frames += 1
                 return -1
             link = self.drives[rod]
+            if self.sync_counter_overflow and (
+                values[0] >> cia402.SW_SYNC_ECHO_SHIFT != self.sync_counter & 3
+            ):
+                # the sample of an earlier SYNC, late: not this cycle's feedback (stale)
+                self.late_tpdo1 += 1
+                return -1
             link.statusword, link.position_inc, link.force_dN = values
             link.state = cia402.state_from_statusword(link.statusword)
             link.tpdo1_cycle = self.cycle

@@ -110,7 +110,7 @@ class ControllerConfig:
         heartbeat_period_ms=None,
         node_id=ids.CONTROLLER_NODE_ID,
         sdo_setup=None,
-        sync_counter_overflow=0,
+        sync_counter_overflow=contract.SYNC_COUNTER_OVERFLOW,
         supervisor=None,
         sync_late_limit_us=None,
     ):
@@ -148,7 +148,11 @@ class ControllerConfig:
         self.sync_counter_overflow = sync_counter_overflow
         if sdo_setup is None:
             sdo_setup = contract.sdo_setup(
-                node_id, heartbeat_period_ms, cycle_us, supervisor.torque_limit_permille
+                node_id,
+                heartbeat_period_ms,
+                cycle_us,
+                supervisor.torque_limit_permille,
+                sync_counter_overflow=sync_counter_overflow,
             )
         self.sdo_setup = sdo_setup
 

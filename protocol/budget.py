@@ -4,7 +4,8 @@ Never imported by firmware. `bus_budget()` derives the steady-state traffic of o
 cycle from the spec (protocol/objects.py, protocol/pdo.py, protocol/ids.py), not from a
 hand-written frame list:
 
-- SYNC (ids.SYNC): one per cycle; 0 data bytes, or 1 with a SYNC counter (0x1019 > 0).
+- SYNC (ids.SYNC): one per cycle; 0 data bytes, or 1 with a SYNC counter (0x1019 > 0, the
+  contract's default).
 - RPDO1 per drive: PdoLayout RPDO1.length bytes; 0x1400.2 is synchronous (0..240), so
   the controller sends one per drive and cycle and the drive applies it at the next SYNC.
 - TPDO1 and TPDO2 per drive: PdoLayout .length bytes; the share per cycle follows the
@@ -61,7 +62,7 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 
-from protocol import busload, emcy, ids, objects, pdo, units
+from protocol import busload, contract, emcy, ids, objects, pdo, units
 
 DEFAULT_LIMIT_PCT = 60.0
 MAX_CLASSIC_BYTES = 8
@@ -210,14 +211,15 @@ class Traffic:
 def cycle_traffic(cycle_us, sync_counter=None, heartbeat_ms=None, include_idle=True):
     """The frame types of one steady-state control cycle of cycle_us (a Fraction or int).
 
-    sync_counter: None follows 0x1019 (0: no counter); heartbeat_ms: None follows 0x1017.
+    sync_counter: None follows the contract's 0x1019 (contract.SYNC_COUNTER_OVERFLOW);
+    heartbeat_ms: None follows 0x1017.
     include_idle: also list EMCY, SDO and NMT with zero frames per cycle.
     """
     cycle_us = Fraction(cycle_us)
     drives = ids.DRIVE_NODE_IDS
     nodes = tuple(drives) + (ids.CONTROLLER_NODE_ID,)
     if sync_counter is None:
-        sync_counter = _default(0x1019) > 0
+        sync_counter = contract.SYNC_COUNTER_OVERFLOW > 0
     if heartbeat_ms is None:
         heartbeat_ms = _default(0x1017)
     traffic = [
@@ -514,7 +516,7 @@ def bus_budget(
     rate = Fraction(rate_hz)
     cycle_us = Fraction(10**6) / rate
     if sync_counter is None:
-        sync_counter = _default(0x1019) > 0
+        sync_counter = contract.SYNC_COUNTER_OVERFLOW > 0
     if heartbeat_ms is None:
         heartbeat_ms = _default(0x1017)
     frames = []

@@ -42,6 +42,10 @@ SW_REMOTE = 0x0200
 SW_TARGET_REACHED = 0x0400
 SW_INTERNAL_LIMIT = 0x0800
 SW_FOLLOWING_COMMAND = 0x1000  # CSP/CSV/CST: drive follows the command value
+# manufacturer-specific bits 14-15 in TPDO1: the low two bits of the SYNC counter (0x1019)
+# of the SYNC the sample belongs to (protocol/contract.py SYNC_COUNTER_OVERFLOW says why)
+SW_SYNC_ECHO_SHIFT = 14
+SW_SYNC_ECHO_MASK = 0xC000
 
 # (mask, value, state), checked in order
 _STATUS_PATTERNS = (

@@ -40,6 +40,14 @@ SDO_TIMEOUT_US = 50000
 # The controller starts its control step when all TPDO1 are in, at the latest this long
 # after its SYNC (TPDO1 missing then are stale for that cycle)
 TPDO1_DEADLINE_US = 1500
+# SYNC carries the CiA 301 counter (0x1019, on the controller and every drive): 1..240,
+# then 1 again. Each drive echoes the low two bits of the counter of the SYNC its TPDO1
+# sample belongs to in the statusword's manufacturer-specific bits 14-15
+# (cia402.SW_SYNC_ECHO_*), so the controller can tell a late TPDO1 from this cycle's: a
+# TPDO1 delayed by k cycles echoes a counter k behind. k = 4, 8 ... alias, but such a delay
+# leaves at least 4 cycles without TPDO1 when it starts, which the stale check (3) finds.
+# 240 is a multiple of 4, so the two bits count on across the wrap.
+SYNC_COUNTER_OVERFLOW = 240
 
 
 def consumer_time_ms(producer_ms):
@@ -62,6 +70,7 @@ def sdo_setup(
     cycle_us,
     max_torque_permille,
     identity=EMULATED_DRIVE_IDENTITY,
+    sync_counter_overflow=SYNC_COUNTER_OVERFLOW,
 ):
     """The set-up steps the controller runs on every drive, in order.
 
@@ -76,6 +85,8 @@ def sdo_setup(
     person's trunk, and a drive that lost its controller must not drop it; the torque goes
     off on the controller's disable voltage once the rod is at rest (firmware/supervisor.py,
     category 1), or through a fault. The drive's own torque limit is the controller's.
+    The SYNC counter overflow 0x1019 is the controller's (`sync_counter_overflow`, 0: SYNC
+    without a counter), so that the drives accept its SYNC and echo the counter.
     """
     vendor_id, product_code = identity
     return (
@@ -85,6 +96,7 @@ def sdo_setup(
         (0x6502, 0, CST_SUPPORTED_BIT, CST_SUPPORTED_BIT, 4),
         (0x6060, 0, cia402.MODE_CYCLIC_SYNC_TORQUE, 0, 1),
         (0x1006, 0, cycle_us, 0, 4),
+        (0x1019, 0, sync_counter_overflow, 0, 1),
         (0x1017, 0, heartbeat_ms, 0, 2),
         (0x1016, 1, (controller_node_id << 16) | consumer_time_ms(heartbeat_ms), 0, 4),
         (0x1400, 5, rpdo_deadline_ms(cycle_us), 0, 2),

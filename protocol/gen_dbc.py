@@ -9,7 +9,7 @@ dumper, so a change of the spec changes the DBC with it.
 Messages (n = drive node id 1..4, c = controller node id):
 
     NMT           0x000      command specifier (value table), node id (0 = all)
-    SYNC          0x080      no data (0x1019 = 0: no counter byte)
+    SYNC          0x080      the SYNC counter byte (0x1019 = 240: 1..240)
     EMCY          0x080+n/c  error code (value table from emcy_names.CODES), error register,
                              CiA 402 state (value table), manufacturer bytes
     TPDO1/RPDO1/TPDO2        one signal per mapped object, named after it, with the spec's
@@ -313,13 +313,26 @@ def _nmt_message():
 
 
 def _sync_message():
+    overflow = contract.SYNC_COUNTER_OVERFLOW
     return Message(
         frame_id=ids.SYNC,
         name="SYNC",
-        length=0,
-        signals=[],
-        comment="SYNC from the controller every %d us (0x1006); no counter (0x1019 = 0)"
-        % units.DEFAULT_CYCLE_US,
+        length=1 if overflow else 0,
+        signals=[
+            _signal(
+                "Counter",
+                0,
+                8,
+                minimum=1,
+                maximum=overflow,
+                comment="SYNC counter 1..%d (0x1019); the drives echo its low two bits in "
+                "TPDO1's statusword bits 14-15" % overflow,
+            )
+        ]
+        if overflow
+        else [],
+        comment="SYNC from the controller every %d us (0x1006), with the counter (0x1019 = %d)"
+        % (units.DEFAULT_CYCLE_US, overflow),
         senders=[CONTROLLER],
         cycle_time=_cycle_ms(1),
     )

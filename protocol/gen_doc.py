@@ -541,19 +541,31 @@ def _messages():
         ),
     )
     # SYNC
-    frame = Frame(ids.SYNC, b"")
+    frame = Frame(ids.SYNC, bytes((7,)))
     out += [
         "### SYNC (0x%03X)" % ids.SYNC,
         "",
-        "From the controller every %d us (0x1006), no data (0x1019 = 0: no counter). At each "
-        "SYNC a drive applies the RPDO1 it received during the previous cycle, latches its "
-        "feedback and sends TPDO1 (and TPDO2 on every %dth SYNC)."
-        % (units.DEFAULT_CYCLE_US, pdo.TPDO2_EVERY_N_SYNC),
+        "From the controller every %d us (0x1006), one byte: the SYNC counter, 1..%d and "
+        "then 1 again (0x1019 = %d on the controller and, by the set-up, on every drive). At "
+        "each SYNC a drive applies the RPDO1 it received during the previous cycle, latches "
+        "its feedback and sends TPDO1 (and TPDO2 on every %dth SYNC). TPDO1's statusword "
+        "carries the low two bits of that SYNC's counter in its manufacturer-specific bits "
+        "14-15, and the controller takes a TPDO1 as this cycle's feedback only if they are "
+        "the current SYNC's: a TPDO1 delayed by whole cycles echoes an older counter and "
+        "leaves its rod stale. A delay of 4 cycles or more would alias, but it leaves at "
+        "least 4 cycles without TPDO1 when it starts, and 3 stale cycles stop the run."
+        % (
+            units.DEFAULT_CYCLE_US,
+            contract.SYNC_COUNTER_OVERFLOW,
+            contract.SYNC_COUNTER_OVERFLOW,
+            pdo.TPDO2_EVERY_N_SYNC,
+        ),
         "",
-        "Worked frame: `%s` (COB-ID 0x%03X, DLC 0), %d bits = %d us on the bus at %d kbit/s."
+        "Worked frame: `%s` (COB-ID 0x%03X, DLC %d), %d bits = %d us on the bus at %d kbit/s."
         % (
             candump(frame),
             frame.can_id,
+            len(frame.data),
             busload.frame_bits(frame.can_id, frame.data),
             frame_us(frame),
             units.DEFAULT_BITRATE // 1000,
@@ -894,7 +906,7 @@ def cycle_schedule(with_tpdo2, bitrate=units.DEFAULT_BITRATE):
     A small model of the bus: lowest identifier first among ready frames, each frame
     occupying its exact bit count (busload.frame_bits, stuff bits of its real content).
     """
-    queue = [(0, Frame(ids.SYNC, b""), "SYNC")]
+    queue = [(0, Frame(ids.SYNC, bytes((7,))), "SYNC")]
     timeline = []
     free_us = 0
     tpdo1_in = 0
@@ -1015,7 +1027,7 @@ def _timing():
     # counted with the stuff bits of the worked content
     result = budget.bus_budget(bitrate=bitrate, include_idle=False)
     payloads = {
-        "SYNC": b"",
+        "SYNC": bytes((7,)),
         "RPDO1": pdo.RPDO1.pack(EXAMPLE_NODE, RPDO1_EXAMPLE).data,
         "TPDO1": pdo.TPDO1.pack(EXAMPLE_NODE, TPDO1_EXAMPLE).data,
         "TPDO2": pdo.TPDO2.pack(EXAMPLE_NODE, TPDO2_EXAMPLE).data,

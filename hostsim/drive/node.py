@@ -172,6 +172,7 @@ class Cia402Drive:
         self.consumer_reported = False
         self.sync_pending = False
         self.sync_count = 0
+        self.sync_echo = 0  # TPDO1 statusword bits 14-15: the last SYNC's counter, low bits
         self.last_check_us = now_us  # the last run of the limit checks (SYNC or own clock)
         self.outbox: list[Frame] = []
         self.wake_us: int | None = None
@@ -241,6 +242,10 @@ class Cia402Drive:
             if self.nmt_state == nmt.STATE_OPERATIONAL:
                 self.sync_pending = True
                 self.last_sync_us = now_us
+                # the counter's low bits go back in TPDO1 (protocol/contract.py)
+                self.sync_echo = (
+                    (frame.data[0] & 3) << cia402.SW_SYNC_ECHO_SHIFT if frame.data else 0
+                )
                 return True
             return False
         if can_id == ids.sdo_rx_id(self.node_id):
@@ -473,7 +478,8 @@ class Cia402Drive:
             force_dN = self._force_dN()
             latched["position_inc"] = position_inc
             latched["force_dN"] = force_dN
-            frame = pdo.pack_tpdo1(self.node_id, statusword, position_inc, force_dN)
+            echoed = statusword | self.sync_echo
+            frame = pdo.pack_tpdo1(self.node_id, echoed, position_inc, force_dN)
             frames.append(frame if frame.can_id == cob1 else Frame(cob1, frame.data))
         if tpdo2:
             velocity = latched["velocity_inc_s"] = self._velocity_inc_s()

@@ -25,6 +25,26 @@ def test_sync_counter_counts_1_to_overflow_and_wraps(overflow):
     assert master.cycle == len(frames) - 1
 
 
+def test_a_tpdo1_echoing_an_older_sync_counter_is_late_not_fresh():
+    master = CanopenMaster(sync_counter_overflow=contract.SYNC_COUNTER_OVERFLOW)
+    word = cia402.STATE_STATUS_BITS[cia402.OPERATION_ENABLED]
+    counters = [master.sync_frame().data[0] for _ in range(3)]  # 1, 2, 3: now at SYNC 3
+    assert counters == [1, 2, 3]
+    for echoed, fresh in ((1, False), (2, False), (3, True)):
+        sw = word | (echoed & 3) << cia402.SW_SYNC_ECHO_SHIFT
+        rod = master.on_frame(pdo.pack_tpdo1(1, sw, 1000 + echoed, 0), 0)
+        assert (rod == 0) == fresh and (master.drives[0].tpdo1_cycle == master.cycle) == fresh
+    assert master.late_tpdo1 == 2
+    assert master.drives[0].position_inc == 1003  # only the fresh one was taken
+    assert master.drives[0].state == cia402.OPERATION_ENABLED  # bits 14-15 are not state
+    # across the wrap (240 -> 1) the two bits count on: 240 & 3 == 0, then 1
+    for _ in range(contract.SYNC_COUNTER_OVERFLOW - 3 + 1):
+        master.sync_frame()
+    assert master.sync_counter == 1
+    sw = word | 1 << cia402.SW_SYNC_ECHO_SHIFT
+    assert master.on_frame(pdo.pack_tpdo1(1, sw, 0, 0), 0) == 0
+
+
 def test_sync_without_counter_is_empty():
     master = CanopenMaster()
     assert [master.sync_frame() for _ in range(3)] == [Frame(ids.SYNC, b"")] * 3

@@ -124,7 +124,7 @@ class ScriptedDrive:
                     self.state = cia402.SWITCH_ON_DISABLED
             return []
         if cob == ids.SYNC:
-            return self._sync()
+            return self._sync(frame)
         if cob == ids.rpdo1_id(self.node_id):
             values = pdo.unpack_rpdo1(frame)
             if values is not None:
@@ -146,7 +146,7 @@ class ScriptedDrive:
         self.sdo_in_flight -= 1
         return [(SDO_LATENCY_US, response)]
 
-    def _sync(self):
+    def _sync(self, frame):
         n = self.sync_count
         self.sync_count += 1
         if self.follow:
@@ -161,7 +161,9 @@ class ScriptedDrive:
         sw = statusword_of(self.state)
         # a load cell is never still: +-0.5 N of dither, or the supervisor sees it stuck
         force_dN = (n * 7 + self.node_id) % 11 - 5
-        frame = pdo.pack_tpdo1(self.node_id, sw, self.position_inc, force_dN)
+        # bits 14-15 echo the SYNC counter's low bits, as the drive contract asks
+        echo = (frame.data[0] & 3) << cia402.SW_SYNC_ECHO_SHIFT if frame.data else 0
+        frame = pdo.pack_tpdo1(self.node_id, sw | echo, self.position_inc, force_dN)
         if self.tpdo1_hook is not None:
             frame = self.tpdo1_hook(n, frame)
         if frame is None:
@@ -394,7 +396,8 @@ def test_full_boot_sdo_setup_nmt_start_sync_enable_run():
     syncs = rig.sync_times()
     assert t_start < syncs[0] <= t_start + CYCLE_US
     assert {b - a for a, b in pairwise(syncs)} == {CYCLE_US}
-    assert all(f.data == b"" for _t, f in rig.sent_ids(ids.SYNC))  # no counter by default
+    counters = [f.data[0] for _t, f in rig.sent_ids(ids.SYNC)]  # 0x1019: 1..240, then 1
+    assert counters == [n % contract.SYNC_COUNTER_OVERFLOW + 1 for n in range(len(counters))]
     # the controller's own heartbeat, operational, at least every period once started
     own_heartbeat = rig.sent_ids(ids.heartbeat_id(ids.CONTROLLER_NODE_ID))
     beats = [t for t, _f in own_heartbeat]

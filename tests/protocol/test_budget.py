@@ -29,7 +29,7 @@ def test_classic_frame_bits_are_busload_formulas_and_sizes_come_from_the_spec():
     r = budget.bus_budget()
     assert [f.name for f in r.frames] == list(CYCLE_FRAMES + IDLE_FRAMES)
     sizes = {f.name: f.data_bytes for f in r.frames}
-    assert sizes["SYNC"] == 0
+    assert sizes["SYNC"] == 1  # the counter (contract.SYNC_COUNTER_OVERFLOW)
     assert sizes["RPDO1"] == pdo.RPDO1.length == 4
     assert sizes["TPDO1"] == pdo.TPDO1.length == 8
     assert sizes["TPDO2"] == pdo.TPDO2.length == 8
@@ -76,24 +76,25 @@ def test_sync_counter_adds_a_byte():
     r = budget.bus_budget(sync_counter=True)
     assert r.frame("SYNC").data_bytes == 1
     assert (r.frame("SYNC").bits_nominal, r.frame("SYNC").bits_worst) == (55, 65)
-    assert r.sync_counter is True and budget.bus_budget().sync_counter is False
+    assert r.sync_counter is True and budget.bus_budget().sync_counter is True  # the contract's
+    assert budget.bus_budget(sync_counter=False).frame("SYNC").data_bytes == 0
 
 
 def test_500hz_classic_matches_design_and_is_under_60_percent():
     r = budget.bus_budget(rate_hz=500, bitrate=1_000_000)
     # DESIGN.md: 55 + 4 x 95 + 4 x 135 + 54 (TPDO2 share) = 1029, "about 1030", plus the
-    # heartbeats: 5 x 65 bits / 50 cycles = 6.5
-    assert r.bits_per_cycle_worst == 55 + 4 * 95 + 4 * 135 + Fraction(4 * 135, 10) + Fraction(
+    # heartbeats: 5 x 65 bits / 50 cycles = 6.5, plus the SYNC counter's byte (10 bits)
+    assert r.bits_per_cycle_worst == 65 + 4 * 95 + 4 * 135 + Fraction(4 * 135, 10) + Fraction(
         5 * 65, 50
     )
-    assert float(r.bits_per_cycle_worst) == 1035.5
-    assert float(r.bits_per_cycle_nominal) == 47 + 4 * 79 + 4 * 111 + 44.4 + 5.5
-    assert r.load_pct_worst == pytest.approx(51.775)
-    assert r.load_pct_nominal == pytest.approx(42.845)
-    assert r.margin_pct == pytest.approx(60 - 51.775)
+    assert float(r.bits_per_cycle_worst) == 1045.5
+    assert float(r.bits_per_cycle_nominal) == 55 + 4 * 79 + 4 * 111 + 44.4 + 5.5
+    assert r.load_pct_worst == pytest.approx(52.275)
+    assert r.load_pct_nominal == pytest.approx(43.245)
+    assert r.margin_pct == pytest.approx(60 - 52.275)
     v = budget.check(r)
     assert v.ok and not r.over_limit
-    assert "51.8 %" in v.message and "\n" not in v.message
+    assert "52.3 %" in v.message and "\n" not in v.message
 
 
 def test_1khz_classic_is_over_100_percent_and_refused():
@@ -106,8 +107,8 @@ def test_1khz_classic_is_over_100_percent_and_refused():
 
 def test_check_uses_worst_case_and_its_limit():
     r = budget.bus_budget()
-    assert budget.check(r, 52).ok
-    assert not budget.check(r, 51).ok  # the nominal 42.8 % would pass: worst case decides
+    assert budget.check(r, 53).ok
+    assert not budget.check(r, 52).ok  # the nominal 43.2 % would pass: worst case decides
     assert budget.check(r, r.load_pct_worst).ok  # equal to the limit is not over it
     assert budget.bus_budget(limit_pct=50).over_limit
 
@@ -121,7 +122,7 @@ def test_half_the_bitrate_doubles_the_load():
 
 def _payloads(heartbeat_state=0x05):
     return {
-        "SYNC": b"",
+        "SYNC": b"\x07",  # the SYNC counter (contract.SYNC_COUNTER_OVERFLOW)
         "RPDO1": bytes(4),
         "TPDO1": bytes(8),
         "TPDO2": bytes(range(8)),
@@ -132,7 +133,7 @@ def _payloads(heartbeat_state=0x05):
 def test_exact_bits_per_cycle_count_each_producer_with_its_content():
     r = budget.bus_budget()
     payloads = _payloads()
-    by_hand = busload.frame_bits(ids.SYNC, b"")
+    by_hand = busload.frame_bits(ids.SYNC, b"\x07")
     for n in ids.DRIVE_NODE_IDS:
         by_hand += busload.frame_bits(pdo.RPDO1.cob_id(n), bytes(4))
         by_hand += busload.frame_bits(pdo.TPDO1.cob_id(n), bytes(8))
@@ -149,7 +150,7 @@ def test_exact_bits_per_cycle_count_each_producer_with_its_content():
     with pytest.raises(ValueError, match="TPDO1 carries 8 bytes, not 7"):
         budget.exact_bits_per_cycle(r, dict(payloads, TPDO1=bytes(7)))
     with pytest.raises(KeyError):
-        budget.exact_bits_per_cycle(r, {"SYNC": b""})
+        budget.exact_bits_per_cycle(r, {"SYNC": b"\x07"})
     with pytest.raises(ValueError, match="classic"):
         budget.exact_bits_per_cycle(budget.bus_budget(fd=True, data_bitrate=2_000_000), payloads)
 
@@ -163,7 +164,7 @@ def test_the_protocol_document_quotes_the_budget(monkeypatch):
 
     worst = budget.bus_budget().bits_per_cycle_worst
     assert "worst-case stuffing %s bits" % gen_doc.decimal(worst, 1) in sentence()
-    assert "1035.5 bits = ~51.8 %" in sentence()
+    assert "1045.5 bits = ~52.3 %" in sentence()
     # the document follows the budget's frames per cycle, not arithmetic of its own
     monkeypatch.setattr(objects.entry(0x1017), "default", 50)
     changed = budget.bus_budget().bits_per_cycle_worst
@@ -247,11 +248,11 @@ def test_fd_dynamic_stuff_bits_of_real_streams_stay_within_the_bound(can_id, dat
 
 def test_fd_makes_1khz_possible_at_5_mbit_but_not_at_2():
     r5 = budget.bus_budget(rate_hz=1000, bitrate=1_000_000, fd=True, data_bitrate=5_000_000)
-    assert r5.load_pct_worst == pytest.approx(47.105)
+    assert r5.load_pct_worst == pytest.approx(47.305)
     assert budget.check(r5).ok
     r2 = budget.bus_budget(rate_hz=1000, fd=True, data_bitrate=2_000_000)
     assert not budget.check(r2).ok
-    assert r2.load_pct_worst == pytest.approx(72.4025)
+    assert r2.load_pct_worst == pytest.approx(72.9025)
     # FD without a faster data phase costs more than classic: the FD header is longer
     same = budget.bus_budget(fd=True, data_bitrate=1_000_000)
     assert same.load_pct_worst > budget.bus_budget().load_pct_worst
@@ -345,7 +346,7 @@ def test_cli_json_has_stable_keys(capsys):
     assert all(set(f) == FRAME_KEYS for f in d["frames"])
     assert d["rate_hz"] == 500 and d["cycle_us"] == 2000 and d["fd"] is False
     assert d["data_bitrate"] is None and d["over_limit"] is False
-    assert d["load_pct_worst"] == pytest.approx(51.775)
+    assert d["load_pct_worst"] == pytest.approx(52.275)
     tpdo1 = next(f for f in d["frames"] if f["name"] == "TPDO1")
     assert tpdo1["cob_ids"] == [0x181, 0x182, 0x183, 0x184]
     assert (tpdo1["bits_nominal"], tpdo1["bits_worst"], tpdo1["frames_per_cycle"]) == (111, 135, 4)
@@ -357,15 +358,15 @@ def test_cli_text_table(capsys):
     rows = {line.split()[0]: line.split() for line in out.splitlines() if line.strip()}
     assert rows["TPDO1"][1:5] == ["0x181-0x184", "8", "111", "135"]
     assert rows["heartbeat"][1] == "0x701-0x704,0x710"
-    assert rows["total"][1:4] == ["9.500", "856.9", "1035.5"]
-    assert "load: 42.8 % nominal, 51.8 % worst case; limit 60 %, margin 8.2 points (ok)" in out
+    assert rows["total"][1:4] == ["9.500", "864.9", "1045.5"]
+    assert "load: 43.2 % nominal, 52.3 % worst case; limit 60 %, margin 7.7 points (ok)" in out
 
 
 def test_cli_refuses_1khz_classic_with_exit_1_and_one_line(capsys):
     rc, out, err = _run(["--rate", "1000"], capsys)
     assert rc == cli_budget.EXIT_OVER_LIMIT == 1
     assert err.count("\n") == 1 and err.startswith("exohil: budget refused: ")
-    assert "103.2 %" in err and "60 % limit" in err
+    assert "104.2 %" in err and "60 % limit" in err
     assert "TPDO1" in out and "OVER THE LIMIT" in out  # the table is printed anyway
     rc, out, err = _run(["--rate", "1000", "--json"], capsys)
     assert rc == 1 and json.loads(out)["over_limit"] is True and err.count("\n") == 1
@@ -377,7 +378,7 @@ def test_cli_fd_makes_1khz_pass(capsys):
     assert rc == 0 and err == ""
     d = json.loads(out)
     assert d["fd"] is True and d["data_bitrate"] == 5_000_000
-    assert d["load_pct_worst"] == pytest.approx(47.105)
+    assert d["load_pct_worst"] == pytest.approx(47.305)
     tpdo1 = next(f for f in d["frames"] if f["name"] == "TPDO1")
     assert tpdo1["arbitration_bits_worst"] == 32 and tpdo1["data_phase_bits_worst"] == 115
     rc, out, _ = _run(["--rate", "1000", "--fd", "--data-bitrate", "5000000"], capsys)
@@ -387,7 +388,7 @@ def test_cli_fd_makes_1khz_pass(capsys):
 def test_cli_limit_option(capsys):
     rc, _, err = _run(["--limit", "50"], capsys)
     assert rc == 1 and "50 % limit" in err
-    rc, _, err = _run(["--limit", "52"], capsys)
+    rc, _, err = _run(["--limit", "53"], capsys)
     assert rc == 0 and err == ""
 
 

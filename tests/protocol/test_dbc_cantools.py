@@ -134,8 +134,8 @@ def test_nmt_commands_decode(db, command, node):
         assert str(named["NMT_node_id"]) == "all nodes"
 
 
-def test_sync_decodes_to_no_signals(db):
-    assert db.decode_message(ids.SYNC, b"") == {}
+def test_sync_decodes_to_its_counter(db):
+    assert db.decode_message(ids.SYNC, bytes((7,))) == {"Counter": 7}
 
 
 @given(node=st.sampled_from(NODES), state=st.sampled_from(nmt.STATES))

@@ -48,6 +48,14 @@ CASES = {
         5,
         None,
     ),
+    # a TPDO1 late by whole cycles echoes an older SYNC counter: stale, not fresh
+    "delay:2@1s+500ms:5ms": (
+        1.06,
+        "controller: rod 2: feedback lost",
+        {emcy.SUP_LOST_COMMUNICATION},
+        10,
+        None,
+    ),
     "bus-off:2@1s": (
         1.06,
         "controller: rod 2: feedback lost",
