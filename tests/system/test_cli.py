@@ -73,7 +73,9 @@ def test_console_script_runs_end_to_end():
         timeout=100,
     )
     assert proc.returncode == 0, proc.stderr
-    assert json.loads(proc.stdout)["bus"]["sync_period_us_max"] == 2000
+    # SYNC is measured where it is delivered: its counter byte changes its stuff bits
+    # from cycle to cycle (up to 10 bits at 1 Mbit/s), nothing else moves it
+    assert 2000 <= json.loads(proc.stdout)["bus"]["sync_period_us_max"] <= 2000 + 10
 
 
 def test_mirror_to_a_python_can_virtual_bus(capsys):

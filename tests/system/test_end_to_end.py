@@ -20,7 +20,9 @@ def test_default_run_meets_its_thresholds():
     out = json.loads(proc.stdout)
     assert out["scenario"] == "lumbar" and out["sim_time_s"] == 25.0
     assert out["controller_phase"] == "RUN" and out["faults"] == [] and not out["interrupted"]
-    assert out["bus"]["sync_period_us_min"] == out["bus"]["sync_period_us_max"] == 2000
+    # the SYNC counter byte's stuff bits move its delivery by up to 10 us
+    assert 1990 <= out["bus"]["sync_period_us_min"] <= 2000 <= out["bus"]["sync_period_us_max"]
+    assert out["bus"]["sync_period_us_max"] <= 2010
     assert out["bus"]["rejected_frames"] == 0
     assert 40.0 < out["bus"]["load_pct"] < 52.0
     assert out["plant"] == "coupled"

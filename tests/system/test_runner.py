@@ -16,7 +16,7 @@ from hostsim import recorder
 from hostsim.canio import LOG_EPOCH_S, FrameLogger, LogWriteError
 from hostsim.runner import LockstepRunner, RunConfig
 from hostsim.scenario import CLEAR_FAULT, INJECT_FAULT, OPERATOR_RESET, Event, rod_exercise
-from protocol import cia402, emcy, ids
+from protocol import busload, cia402, emcy, ids
 from protocol.busload import frame_bits_to_eof
 
 
@@ -45,9 +45,12 @@ def test_sync_exactly_every_cycle_in_lockstep(captured_run):
     _, frames, result = captured_run(rod_exercise(), RunConfig(duration_s=1.0))
     syncs = np.array([t for t, f in frames if f.can_id == ids.SYNC])
     assert len(syncs) > 400
-    assert set(np.diff(syncs)) == {2000}
-    assert result.as_dict()["bus"]["sync_period_us_min"] == 2000
-    assert result.as_dict()["bus"]["sync_period_us_max"] == 2000
+    # sent on the 2000 us grid, delivered at the frame's end: the SYNC counter byte changes
+    # its stuff bits from cycle to cycle (at most 10 at 1 Mbit/s, 1 us each)
+    jitter = busload.frame_bits_worst_case(1) - busload.frame_bits_nominal(1)
+    assert set(np.diff(syncs)) <= set(range(2000 - jitter, 2000 + jitter + 1))
+    assert 2000 - jitter <= result.as_dict()["bus"]["sync_period_us_min"] <= 2000
+    assert 2000 <= result.as_dict()["bus"]["sync_period_us_max"] <= 2000 + jitter
 
 
 def test_tpdo1_arrives_after_its_sync_by_response_time_plus_frame_time(captured_run):
