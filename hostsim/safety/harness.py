@@ -17,6 +17,7 @@ trace (candump .log), the sampled truth (truth.csv) and the case (case.json);
 Units: time s in the arrays (us in specs), lengths mm, speeds mm/s, forces N.
 """
 
+import copy
 import csv
 import dataclasses
 import json
@@ -30,6 +31,7 @@ import numpy as np
 from firmware import rehab_motion
 from firmware.controller import PHASE_NAMES
 from firmware.posture_reference import PostureMotion
+from firmware.supervisor import Supervisor
 from firmware.trajectory import MoveSequence, RodMoves
 from hostsim.canio import FrameLogger
 from hostsim.drive import power_stage
@@ -122,7 +124,11 @@ class SafetyCase:
     scenario: a built-in scenario's name, a MotionSpec or a RodMovesSpec; faults: fault specs as
     `exohil run --fault` takes them (docs/faults.md); resets: times (s) at which the
     operator presses reset; strap_stiffness_N_per_m and muscle_share: the coupled plant's
-    (None: defaults); sample_us: the truth's sampling interval."""
+    (None: defaults); sample_us: the truth's sampling interval; supervisor: overrides of the
+    controller's supervisor limits (firmware.supervisor.SupervisorConfig attribute names
+    and integer values, a dict or (name, value) pairs, e.g. {"rom_limits_urad": (2_000_000,)
+    * 4} to widen the range of motion so that posture motions reach the stroke checks;
+    stored as sorted pairs)."""
 
     scenario: str | MotionSpec | RodMovesSpec = "nominal"
     duration_s: float = 2.0
@@ -133,6 +139,28 @@ class SafetyCase:
     strap_stiffness_N_per_m: float | None = None
     muscle_share: float | None = None
     sample_us: int = 1000
+    supervisor: tuple = ()
+
+    def __post_init__(self):
+        items = self.supervisor.items() if isinstance(self.supervisor, dict) else self.supervisor
+        pairs = []
+        for name, value in items:
+            value = tuple(value) if isinstance(value, list | tuple) else value
+            pairs.append((str(name), value))
+        object.__setattr__(self, "supervisor", tuple(sorted(pairs)))
+
+    def supervisor_config(self, base):
+        """The controller's supervisor configuration `base` with this case's overrides (a
+        copy; an unknown name or a non-integer value is a ValueError)."""
+        config = copy.copy(base)
+        for name, value in self.supervisor:
+            if not hasattr(base, name) or name == "geometry":
+                raise ValueError("supervisor: no limit %r in SupervisorConfig" % name)
+            values = value if isinstance(value, tuple) else (value,)
+            if not all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+                raise ValueError("supervisor: %s must be integers, not %r" % (name, value))
+            setattr(config, name, value)
+        return config
 
     def build_scenario(self) -> Scenario:
         if isinstance(self.scenario, MotionSpec | RodMovesSpec):
@@ -175,6 +203,7 @@ class SafetyCase:
             d["scenario"] = {"rod_moves": [[list(m) for m in rod] for rod in self.scenario.moves]}
         d["faults"] = list(self.faults)
         d["resets"] = list(self.resets)
+        d["supervisor"] = {name: value for name, value in self.supervisor}
         return d
 
     @classmethod
@@ -188,11 +217,12 @@ class SafetyCase:
             d["scenario"] = RodMovesSpec(moves)
         d["faults"] = tuple(d.get("faults", ()))
         d["resets"] = tuple(d.get("resets", ()))
+        d["supervisor"] = d.get("supervisor") or ()
         return cls(**d)
 
     def command_line(self) -> str | None:
         """The `exohil run` command that replays this case, if the CLI can express it."""
-        if not isinstance(self.scenario, str) or self.resets:
+        if not isinstance(self.scenario, str) or self.resets or self.supervisor:
             return None
         words = ["exohil", "run", "--scenario", self.scenario, "--duration", "%g" % self.duration_s]
         words += ["--seed", str(self.seed), "--plant", self.plant]
@@ -288,6 +318,11 @@ class Session:
     def __init__(self, case: SafetyCase):
         self.case = case
         self.runner = LockstepRunner(case.build_scenario(), case.run_config())
+        if case.supervisor:  # before the first step: the run is supervised so from boot on
+            controller = self.runner.controller
+            config = case.supervisor_config(controller.config.supervisor)
+            controller.config.supervisor = config
+            controller.supervisor = Supervisor(config)
         self.tape = _FrameTape()
         self.runner.add_probe(self.tape)
         self.resets_pressed: list[float] = []

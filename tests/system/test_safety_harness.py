@@ -104,3 +104,28 @@ def test_the_invariants_fire_on_what_they_guard():
     xt.safe_after_faults(outcome, {"encoder-jump": 0.2})
     with pytest.raises(xt.SafetyViolation, match="still not safe at 1.300 s"):
         xt.safe_after_faults(moving, {"encoder-jump": 0.2})
+
+
+# rod 1 asked 23 mm out in 1 s, against a hard stroke narrowed to 281.5 mm (10 mm out)
+NARROW_LIMIT_MM = 281.5
+NARROW_CASE = xt.SafetyCase(
+    scenario=xt.RodMovesSpec((((1.0, 295.0),),) + (((1.0, 271.57),),) * 3),
+    duration_s=1.6,
+    seed=1,
+    supervisor={"hard_max_inc": (int(NARROW_LIMIT_MM * 1000) - 165_000) * 1024 // 125},
+)
+
+
+def test_a_case_narrows_the_supervisors_stroke_and_its_walls_hold_the_rod_inside():
+    """The case's supervisor limits reach the controller: the soft walls shape the command
+    over the last 10 mm (nothing latches) and the rod stops short of the narrowed limit;
+    without the override the same move runs 10 mm further."""
+    outcome = xt.run_case(NARROW_CASE)
+    assert (outcome.stop_code == 0).all() and outcome.result["faults"] == []
+    assert NARROW_LIMIT_MM - 3.0 < outcome.length_mm[:, 0].max() <= NARROW_LIMIT_MM
+    wide = xt.run_case(dataclasses.replace(NARROW_CASE, supervisor=()))
+    assert wide.length_mm[:, 0].max() > NARROW_LIMIT_MM + 5.0
+    again = xt.SafetyCase.from_dict(json.loads(json.dumps(NARROW_CASE.as_dict())))
+    assert again == NARROW_CASE and again.command_line() is None  # the CLI has no such option
+    with pytest.raises(ValueError, match="no limit"):
+        xt.Session(dataclasses.replace(NARROW_CASE, supervisor={"hard_max_mm": 1}))
