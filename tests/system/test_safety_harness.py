@@ -129,3 +129,25 @@ def test_a_case_narrows_the_supervisors_stroke_and_its_walls_hold_the_rod_inside
     assert again == NARROW_CASE and again.command_line() is None  # the CLI has no such option
     with pytest.raises(ValueError, match="no limit"):
         xt.Session(dataclasses.replace(NARROW_CASE, supervisor={"hard_max_mm": 1}))
+
+
+@pytest.mark.parametrize("plant", ["coupled", "independent"])
+def test_an_encoder_frozen_at_rest_is_found_once_the_rod_moves_before_it_moves_far(plant):
+    """A frozen encoder on a resting rod reads as a resting rod: nothing to see until the
+    rod really moves (docs/safety.md). Frozen at 0.6 s, rod 2 asked to move at 1.2 s (a
+    0.5 s minimum-jerk move of 5 mm, which the controller only gets going once its torque
+    passes the screw's static friction): found within 40 ms of the rod's true motion (2
+    TPDO2 periods), after at most 0.5 mm of travel."""
+    moves = (((1.2, 271.57),), ((1.2, 271.57), (0.5, 276.57))) + (((1.2, 271.57),),) * 2
+    case = xt.SafetyCase(
+        xt.RodMovesSpec(moves), 1.5, seed=1, plant=plant, faults=("encoder-freeze:2@600ms",)
+    )
+    outcome = xt.run_case(case)
+    (record,) = outcome.injected()
+    assert record["detected"] and "encoder frozen" in record["detected_by"]
+    t_detect = record["t_detect_s"]
+    moving = np.flatnonzero((outcome.t_s > 1.2) & (np.abs(outcome.speed_mm_s[:, 1]) > 0.5))
+    t_moving = outcome.t_s[moving[0]]
+    assert 1.2 < t_moving < t_detect <= t_moving + 0.040
+    i0, i1 = np.searchsorted(outcome.t_s, (1.2, t_detect))
+    assert abs(outcome.length_mm[i1, 1] - outcome.length_mm[i0, 1]) <= 0.5
