@@ -77,14 +77,14 @@ def test_a_run_whose_set_up_fails_exits_1_and_says_why(capsys):
 
 
 def test_a_run_that_never_reaches_run_exits_1(capsys):
-    # at 125 kbit/s the drives' SDO set-up (0x1018 checks and 0x1006 included) outlasts
-    # the controller's SDO timeout for the drive served last
+    # at 125 kbit/s the drives' SDO set-up (0x1018 checks, 0x1006 and 0x1019 included)
+    # outlasts the controller's SDO timeout for a drive served late
     rc, result, err = _run(["--bitrate", "125000", "--duration", "1"], capsys)
     assert result["controller_phase"] == "FAILED"
     assert rc == verdict.EXIT_RUN_FAILED
     assert err[0] == (
         "exohil: run failed: the controller never tracked (no cycle in phase RUN; it ended "
-        "in FAILED); SDO set-up of drive 4 failed at 0x1000:0 (abort 0x05040000)"
+        "in FAILED); SDO set-up of drive 3 failed at 0x1000:0 (abort 0x05040000)"
     )
 
 

@@ -58,7 +58,10 @@ def test_a_run_across_the_controllers_timer_wrap_is_the_same_frame_for_frame(mon
     assert wrapped["faults"] == plain["faults"] == []
     syncs = [t for t, can_id, _d in wrapped_frames if can_id == ids.SYNC]
     assert syncs[0] < WRAP_AT_US < syncs[-1]
-    assert wrapped["bus"]["sync_period_us_min"] == wrapped["bus"]["sync_period_us_max"]
+    # on the grid across the wrap; delivered at the frame's end, which the SYNC counter
+    # byte's stuff bits move by up to 10 us
+    bus = wrapped["bus"]
+    assert 2000 - 10 <= bus["sync_period_us_min"] <= 2000 <= bus["sync_period_us_max"] <= 2010
 
 
 def test_heartbeat_period_0_runs_with_no_heartbeat_on_the_bus(monkeypatch):

@@ -7,7 +7,8 @@ the rods stay inside the hard stroke. The check that fires first depends on the 
 load cell offset, or a runaway rod's force step, moves a load-cell-corrected length at once,
 so the posture's residual (force fight) may see it one or two TPDO2 samples before the
 plausibility check does; a frozen encoder on the independent plant lets the rod's force
-through its limit first. Each case lists the codes that count as detecting it.
+through its limit, or its length out of the others' posture, first. Each case lists the
+codes that count as detecting it.
 """
 
 import pytest
@@ -53,7 +54,14 @@ def _torque_sign_flip(drive):
 
 # case -> (injection, the check made for it, other checks that may see it first, target)
 CASES = {
-    "frozen-encoder": (_frozen_encoder, STOP_FROZEN_ENCODER, {STOP_ROD_FORCE}, 150_000),
+    # independent plant: the frozen rod's length leaves the others' posture (force fight) or
+    # its force its limit, whichever shows first (the SYNC counter byte moved it by 8 us)
+    "frozen-encoder": (
+        _frozen_encoder,
+        STOP_FROZEN_ENCODER,
+        {STOP_ROD_FORCE, STOP_FORCE_FIGHT},
+        150_000,
+    ),
     "stuck-load-cell": (_stuck_load_cell, STOP_STUCK_LOAD_CELL, set(), 150_000),
     "load-cell-offset": (_load_cell_offset, STOP_LOAD_CELL_MISMATCH, {STOP_FORCE_FIGHT}, 150_000),
     "runaway": (_torque_sign_flip, STOP_TORQUE_IMPLAUSIBLE, {STOP_FORCE_FIGHT}, 50_000),
