@@ -86,9 +86,11 @@ of the stop) and the other rods keep their category.
 Reset: the operator's reset in STOPPED is refused (the controller counts it in
 `refused_resets` and says so in the stop text) while `cause_persists`: lost feedback
 (stale TPDO1 or heartbeat), rod speed or force beyond its limit, the posture's residual
-beyond the fight tolerance (after a force fight, and after a position jump: an encoder left
-offset by its jump leaves the lengths fitting no posture), a load cell still repeating its
-reading (the monitors keep running while stopped, `observe`). Causes seen only in motion
+beyond the fight tolerance (after a force fight), a load cell still repeating its reading
+(the monitors keep running while stopped, `observe`). After a position jump every reset is
+refused: the encoder may be left offset, and an offset shows in the posture's residual at
+only about a quarter of its size, so nothing seen at rest can clear it; the way back is to
+re-home the drive (restart the system, whose boot homes the drives). Causes seen only in motion
 (frozen encoder, torque, load cell vs torque) or events (overrun, a drive's fault, which the
 drive's own
 fault reset refuses while it persists) cannot be re-evaluated at rest: the reset is taken
@@ -230,6 +232,7 @@ STUCK_CYCLES = 25  # 50 ms of identical load cell readings
 FROZEN_CYCLES = 3  # 3 identical positions in a row (6 ms) ...
 FROZEN_SPEED_UM_S = 2000  # ... while the drive reports 2 mm/s or more
 TORQUE_TOLERANCE_PERMILLE = 100
+TORQUE_FLOOR_PERMILLE = 10  # below it a reversed torque cannot be told from rounding
 TORQUE_SAMPLES = 1
 LOAD_CELL_TOLERANCE_DN = 1500
 LOAD_CELL_SAMPLES = 2
@@ -271,6 +274,7 @@ class SupervisorConfig:
         frozen_cycles=FROZEN_CYCLES,
         frozen_speed_inc_s=None,
         torque_tolerance_permille=TORQUE_TOLERANCE_PERMILLE,
+        torque_floor_permille=TORQUE_FLOOR_PERMILLE,
         torque_samples=TORQUE_SAMPLES,
         load_cell_tolerance_dN=LOAD_CELL_TOLERANCE_DN,
         load_cell_samples=LOAD_CELL_SAMPLES,
@@ -336,6 +340,8 @@ class SupervisorConfig:
             raise ValueError("plausibility cycles, samples and speeds must be positive")
         if min(torque_tolerance_permille, load_cell_tolerance_dN, load_cell_samples) < 1:
             raise ValueError("plausibility tolerances must be positive")
+        if not 0 <= torque_floor_permille <= torque_tolerance_permille:
+            raise ValueError("torque_floor_permille must be 0..torque_tolerance_permille")
         self.rom_limits_urad = tuple(rom_limits_urad)
         self.strap_N_m = strap_N_m
         self.fk_iterations = fk_iterations
@@ -344,6 +350,7 @@ class SupervisorConfig:
         self.frozen_cycles = frozen_cycles
         self.frozen_speed_inc_s = frozen_speed_inc_s
         self.torque_tolerance_permille = torque_tolerance_permille
+        self.torque_floor_permille = torque_floor_permille
         self.torque_samples = torque_samples
         self.load_cell_tolerance_dN = load_cell_tolerance_dN
         self.load_cell_samples = load_cell_samples
@@ -533,8 +540,13 @@ class Supervisor:
                 if _above(meas.force_dN[r], c.rod_force_limit_dN):
                     return True
             return False
-        if code in (STOP_FORCE_FIGHT, STOP_SENSOR_JUMP):
-            # a jump that left the encoder offset leaves the lengths fitting no posture
+        if code == STOP_SENSOR_JUMP:
+            # an encoder that jumped may be left offset: one rod's offset shows in the
+            # posture's residual at about a quarter of its size (16 mm left 4.2 mm, inside
+            # the fight tolerance), so no check at rest can clear it: the position is not
+            # trusted again until the drive is re-homed (a new boot of the system)
+            return True
+        if code == STOP_FORCE_FIGHT:
             return self.posture.residual_um > c.fight_tolerance_um
         if code == STOP_STUCK_LOAD_CELL:
             return self.plausibility.same_force[rod] >= c.stuck_cycles

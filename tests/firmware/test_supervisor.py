@@ -388,6 +388,25 @@ def test_a_motor_producing_torque_of_the_opposite_sign_is_a_runaway():
     assert sup.categories == [CAT_HOLD, CAT_TORQUE_OFF, CAT_HOLD, CAT_HOLD]
 
 
+@pytest.mark.parametrize("sign", [1, -1])
+def test_a_runaway_at_low_torque_stops_once_the_command_passes_the_floor(sign):
+    """A reversed torque is found at any size above the floor (10 per mille), not only
+    beyond the fixed tolerance (100): 2|c| off the command c, allowed |c| + floor."""
+    c = SupervisorConfig(3000)
+    floor = c.torque_floor_permille
+    assert floor < c.torque_tolerance_permille
+    at = sign * floor
+    cmd = (0, at, 0, 0)
+    assert _run(Supervisor(c), 100, _tpdo2_every_10(torque=-at), cmd)[0] == STOP_NONE
+    cmd = (0, at + sign, 0, 0)
+    code, cycles = _run(Supervisor(c), 100, _tpdo2_every_10(torque=-at - sign), cmd)
+    assert (code, cycles) == (STOP_TORQUE_IMPLAUSIBLE, 10)
+    # a healthy drive lags or saturates: between 0 and the command, never flagged
+    for actual in (0, (at + sign) // 2, at + sign):
+        cmd = (0, at + sign, 0, 0)
+        assert _run(Supervisor(c), 100, _tpdo2_every_10(torque=actual), cmd)[0] == STOP_NONE
+
+
 def test_a_load_cell_off_the_motor_torques_force_stops_on_the_second_sample():
     c = SupervisorConfig(3000)
     tol = c.load_cell_tolerance_dN
@@ -498,6 +517,19 @@ def test_a_reset_is_refused_while_the_cause_persists():
     meas.force_dN[0] = 78
     sup.observe(meas)
     assert not sup.cause_persists(meas)
+
+
+def test_every_reset_after_a_position_jump_is_refused_until_re_homed():
+    """An offset left by a jump shows in the residual at a quarter of its size: a posture
+    that fits perfectly at rest is no evidence the encoder is right again."""
+    sup = Supervisor(SupervisorConfig(3000))
+    meas = healthy()
+    meas.velocity_inc_s[1] = sup.config.max_physical_speed_inc_s + 1
+    assert sup.check(meas) == STOP_SENSOR_JUMP
+    meas = healthy()
+    sup.observe(meas)
+    assert sup.posture.residual_um <= sup.config.fight_tolerance_um
+    assert sup.cause_persists(meas)
 
 
 def test_a_rod_stopped_beyond_its_hard_stroke_may_only_come_back():
