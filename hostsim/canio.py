@@ -236,14 +236,18 @@ class FrameLogger:
 
 
 class BusMirror:
-    """Bus listener that copies every delivered frame to a python-can bus."""
+    """Bus listener that copies every delivered frame to a python-can bus; counts the frames
+    sent and the sends that failed (a full transmit queue, a closed socket)."""
 
     def __init__(self, bus: can.BusABC):
         self.bus = bus
+        self.frames = 0
         self.errors = 0
 
     def __call__(self, frame: Frame, now_us: int, _sender: int) -> None:
         try:
             self.bus.send(to_message(frame, now_us))
-        except can.CanError:
+        except (can.CanError, OSError):
             self.errors += 1
+        else:
+            self.frames += 1

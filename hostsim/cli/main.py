@@ -1,7 +1,9 @@
 """The `exohil` command line.
 
     exohil run [--duration S] [--seed N] [--log FILE] [--json] [--scenario NAME]
-               [--bitrate BPS] [--mirror INTERFACE[:CHANNEL]]
+               [-b/--bitrate BPS] [--mirror [INTERFACE[:CHANNEL]]] [--realtime] [bus options]
+    exohil node controller|drives [bus options] [--duration S] [--json]   (docs/realtime.md)
+    exohil hub [--port P] [--host H --allow-non-loopback]
     exohil dump -o FILE.log|.asc|.blf|.trc|.csv [--format F] [--scenario boot|nominal|fault]
     exohil budget [--rate HZ] [--bitrate BPS] [--fd --data-bitrate BPS] [--json]
     exohil ik ALPHA BETA GAMMA [--json]      exohil fk L1 L2 L3 L4 [--json]
@@ -28,12 +30,15 @@ import json
 import signal
 import sys
 
+from hostsim import busopts
 from hostsim.cli import args as cli_args
 from hostsim.cli import budget as cli_budget
 from hostsim.cli import dump as cli_dump
 from hostsim.cli import faults as cli_faults
 from hostsim.cli import firmware as cli_firmware
 from hostsim.cli import geometry as cli_geometry
+from hostsim.cli import hub as cli_hub
+from hostsim.cli import node as cli_node
 from hostsim.cli import output as cli_output
 from hostsim.cli import plot as cli_plot
 from hostsim.cli import protocol as cli_protocol
@@ -146,6 +151,7 @@ def build_parser() -> OneLineParser:
         "`exohil scenarios` describes each",
     )
     run.add_argument(
+        "-b",
         "--bitrate",
         type=cli_args.bitrate,
         default=1_000_000,
@@ -193,10 +199,22 @@ def build_parser() -> OneLineParser:
     )
     run.add_argument(
         "--mirror",
+        nargs="?",
+        const="",
         default=None,
         metavar="INTERFACE[:CHANNEL]",
-        help="also send every frame to a python-can bus, e.g. virtual:exohil",
+        help="also send every frame to a python-can bus: the one the bus options name, or "
+        "INTERFACE[:CHANNEL] (e.g. socketcand with --bus-kwargs host=127.0.0.1 port=N)",
     )
+    run.add_argument(
+        "--realtime",
+        action="store_true",
+        help="run in real time as two processes (controller; drives and plant) over the bus "
+        "options' bus, or a private hub on loopback (docs/realtime.md)",
+    )
+    busopts.add_bus_arguments(run, bitrate=False)
+    cli_node.add_watchdog_argument(run)
+    cli_node.add_priority_argument(run)
     run.add_argument(
         "--no-progress",
         action="store_true",
@@ -211,24 +229,27 @@ def build_parser() -> OneLineParser:
     cli_plot.register(sub)
     cli_scenarios.register(sub)
     cli_faults.register(sub)
+    cli_hub.register(sub)
+    cli_node.register(sub)
     return parser
 
 
-def _open_mirror(spec: str):
-    import can
-
-    interface, _, channel = spec.partition(":")
-    if not interface:
-        raise UsageError(f"--mirror needs INTERFACE[:CHANNEL], got {spec!r}")
-    if interface == "udp_multicast":
-        raise UsageError(
-            "--mirror udp_multicast is refused: multicast leaves this host on a LAN; "
-            "use socketcand on 127.0.0.1 or run inside a private network namespace"
-        )
+def _open_mirror(args):
+    """The --mirror bus: INTERFACE[:CHANNEL] if given, else the bus options' bus; through
+    the network allow-list and opened with a timeout (hostsim/busopts.py)."""
+    spec = args.mirror
+    if spec:
+        interface, _, channel = spec.partition(":")
+        if not interface:
+            raise UsageError(f"--mirror needs INTERFACE[:CHANNEL], got {spec!r}")
+        if args.interface or args.channel:
+            raise UsageError("give the mirror's bus as --mirror INTERFACE[:CHANNEL] or as -i/-c")
+        args.interface, args.channel = interface, channel or None
     try:
-        return can.Bus(interface=interface, channel=channel or None)
-    except Exception as exc:  # python-can raises many kinds here
-        raise UsageError(f"cannot open mirror bus {spec!r}: {exc}") from None
+        config = busopts.config_from_args(args, bitrate=args.bitrate)
+        return config, busopts.open_bus(config, args.bus_timeout)
+    except busopts.BusOptionError as exc:
+        raise UsageError(f"--mirror: {exc}") from None
 
 
 @contextlib.contextmanager
@@ -249,6 +270,12 @@ def _graceful_stop(runner):
 
 
 def cmd_run(args) -> int:
+    if args.realtime:
+        from hostsim.cli import realtime as cli_realtime
+
+        return cli_realtime.cmd_run_realtime(args)
+    if args.mirror is None and busopts.bus_requested(args):
+        raise UsageError("bus options need --mirror (lockstep) or --realtime")
     from hostsim.canio import BusMirror, FrameLogger
     from hostsim.runner import LockstepRunner
 
@@ -289,7 +316,8 @@ def cmd_run(args) -> int:
         runner = LockstepRunner(scenario, config)
     except ValueError as exc:  # a fault the chosen plant cannot take (push-trunk, independent)
         raise UsageError(str(exc)) from None
-    mirror_bus = _open_mirror(args.mirror) if args.mirror else None
+    mirror_config, mirror_bus = _open_mirror(args) if args.mirror is not None else (None, None)
+    mirror = None
     logger = None
     bar = None
     record, record_dir = _open_record(args, runner)
@@ -303,7 +331,8 @@ def cmd_run(args) -> int:
                 raise UsageError(f"cannot write log {args.log!r}: {exc}") from None
             runner.add_listener(logger)
         if mirror_bus is not None:
-            runner.add_listener(BusMirror(mirror_bus))
+            mirror = BusMirror(mirror_bus)
+            runner.add_listener(mirror)
         progress = None
         if not args.no_progress:
             from tqdm import tqdm
@@ -337,6 +366,12 @@ def cmd_run(args) -> int:
         result["log"] = {"path": args.log, "frames": logger.frames}
     if args.record:
         result["record"] = {"path": args.record, "cycles": record.rows}
+    if mirror is not None:
+        result["mirror"] = {
+            "bus": busopts.describe(mirror_config),
+            "frames": mirror.frames,
+            "send_errors": mirror.errors,
+        }
     if args.plot:
         _plot_run(record.path, args.plot, result, record_dir)
         result["plot"] = {"path": args.plot}
@@ -348,6 +383,9 @@ def cmd_run(args) -> int:
             print("log: %s (%d frames)" % (args.log, logger.frames))
         if args.record:
             print("record: %s (%d cycles)" % (args.record, record.rows))
+        if mirror is not None:
+            line = "mirror: %(bus)s (%(frames)d frames, %(send_errors)d send errors)"
+            print(line % result["mirror"])
         if args.plot:
             print("plot: %s" % args.plot)
     sys.stdout.flush()  # the summary first, then the verdict on stderr

@@ -199,6 +199,17 @@ class Cia402Drive:
         self.injected.discard(code)
         self.device.clear_cause(code)
 
+    def quick_stop(self, now_us: int) -> None:
+        """The host's stop (a real-time run ending, a signal): the CiA 402 quick stop
+        command, as if the controlword had asked for it (no effect outside OPERATION
+        ENABLED); the drive then brakes to standstill on its own clock."""
+        self.plant.advance_to(now_us)
+        self.device.apply_controlword(cia402.CONTROLWORD_QUICK_STOP)
+        self.pending_rpdo = None
+        self._drive_power_stage()
+        self.wake_us = now_us
+        self._update_next_step()
+
     # -- node interface ----------------------------------------------------------------
     def receive(self, frame: Frame, now_us: int) -> bool:
         """Take a delivered frame; True if it gave the drive work for step(now_us)."""
