@@ -78,6 +78,9 @@ class Side:
         self.system.plant.advance_to(now_us)
         for lugre, drift in self.system.friction_drifts:
             drift.apply(lugre, now_us * 1e-6)
+        self._note_enabled()
+
+    def _note_enabled(self) -> None:
         for i, drive in enumerate(self.system.drives):
             if drive.cia402_state == cia402.OPERATION_ENABLED:
                 self.enabled_seen[i] = True
@@ -90,6 +93,7 @@ class Side:
         cycle = self.config.cycle_us
         if plant.now_us < now_us - cycle:
             plant.advance_to(now_us)
+        self._note_enabled()
         self.loop.at(now_us + cycle, self._follow_wall_clock)
 
     def _on_cycle(self, controller) -> None:
