@@ -137,7 +137,6 @@ def cmd_node(args) -> int:
             config = busopts.config_from_args(args, default=busopts.HUB_DEFAULT)
     except busopts.BusOptionError as exc:
         raise UsageError(str(exc)) from None
-    set_priority(args.rt_priority)
     log = None
     if args.log:
         try:
@@ -160,6 +159,9 @@ def cmd_node(args) -> int:
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     pipe = _Pipe(side) if args.control_pipe else None
+    # only now: a start-up (imports, building the system) under SCHED_FIFO would hold a
+    # core from the other side's deadlines
+    set_priority(args.rt_priority)
     try:
         result = side.run(
             ready=pipe.ready if pipe else None,

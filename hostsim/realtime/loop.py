@@ -167,7 +167,8 @@ class PacedLoop:
             due = node.next_step_us()
             if due is not None and due <= now:
                 late = now - due
-                self.stats.on_deadline(late, late > self.miss_threshold_us)
+                missed = late > self.miss_threshold_us
+                self.stats.on_deadline(late, missed, now, getattr(node, "name", ""))
                 self._send(node, node.step(now), now)
 
     def _deliver(self, rx_ns: int, msg: can.Message) -> None:

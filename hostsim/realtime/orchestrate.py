@@ -30,6 +30,14 @@ READY_TIMEOUT_S = 20.0  # a child's start (imports, bus) on a loaded machine
 STEP_TIMEOUT_S = 10.0  # each step of the ending
 
 
+def _normal_priority() -> None:
+    """In a child before exec: start as an ordinary process (a real-time parent's policy
+    would run the child's imports at real-time priority, holding a core from the other
+    side); the child takes its own priority once it is ready (hostsim/cli/node.py)."""
+    if hasattr(os, "sched_setscheduler"):
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+
 class _Child:
     def __init__(self, role: str, argv: list[str]):
         root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -43,6 +51,7 @@ class _Child:
             text=True,
             env=env,
             start_new_session=True,
+            preexec_fn=_normal_priority,
         )
         self.lines: queue.SimpleQueue = queue.SimpleQueue()
         self.result = None

@@ -21,6 +21,7 @@ operator resets on the controller side, at their times after the side's start.
 Units: times in microseconds (nodes) or seconds (options).
 """
 
+import gc
 import time
 from dataclasses import dataclass
 
@@ -137,6 +138,8 @@ class Side:
                 loop.at(end_us, lambda now: self.request_stop("duration"))
             if ready is not None:
                 ready()
+            # what was built so far is never garbage: keep it out of the collector's passes
+            gc.freeze()
             loop.run()
             if loop.reader_error is not None:
                 self.stopped_by = self.stopped_by or "bus"

@@ -48,16 +48,19 @@ class SideStats:
         self.steps = 0
         self.deadline_misses = 0
         self.max_lateness_us = 0
+        self.first_misses: list[dict] = []  # the first ten: when, how late, which node
         self.sync_sent_ns: list[int] = []
         self.sync_received_ns: list[int] = []
         self._last_sync_ns: int | None = None
         self._answered: set[int] = set()
         self.tpdo1_latency_us: dict[int, list[float]] = {n: [] for n in ids.DRIVE_NODE_IDS}
 
-    def on_deadline(self, late_us: int, missed: bool) -> None:
+    def on_deadline(self, late_us: int, missed: bool, now_us: int = 0, what: str = "") -> None:
         self.steps += 1
         if missed:
             self.deadline_misses += 1
+            if len(self.first_misses) < 10:
+                self.first_misses.append({"at_s": now_us / 1e6, "late_us": late_us, "node": what})
         if late_us > self.max_lateness_us:
             self.max_lateness_us = late_us
 
@@ -105,6 +108,7 @@ class SideStats:
             "steps": self.steps,
             "deadline_misses": self.deadline_misses,
             "max_lateness_us": self.max_lateness_us,
+            "first_misses": self.first_misses,
             "sync_measured_at": "send" if self.sync_sent_ns else "reception",
             "sync_period_us": distribution_us(list(periods)),
             "sync_to_tpdo1_us": latency or None,
