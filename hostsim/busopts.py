@@ -242,6 +242,16 @@ def check_allowed(config: dict, allow_non_loopback: bool = False) -> None:
         raise BusOptionError(f"interface {interface!r} is not on exohil's allow-list" + escape)
 
 
+def check_shared(config: dict) -> None:
+    """Raise BusOptionError for a bus other processes cannot join (python-can's virtual
+    bus lives inside one process)."""
+    if config.get("interface") == "virtual":
+        raise BusOptionError(
+            "the virtual interface is inside one process: the other side would hear "
+            "nothing; use the hub (socketcand on 127.0.0.1) or vcan0"
+        )
+
+
 def describe(config: dict) -> str:
     """One line naming the bus, for summaries: 'socketcand exohil@127.0.0.1:29536'."""
     interface = config.get("interface")

@@ -135,6 +135,7 @@ def cmd_node(args) -> int:
             busopts.check_allowed(config, args.allow_non_loopback)
         else:
             config = busopts.config_from_args(args, default=busopts.HUB_DEFAULT)
+        busopts.check_shared(config)
     except busopts.BusOptionError as exc:
         raise UsageError(str(exc)) from None
     log = None

@@ -41,6 +41,7 @@ def cmd_run_realtime(args) -> int:
     duration = args.duration if args.duration is not None else scenario.default_duration_s
     try:
         config = busopts.config_from_args(args, bitrate=args.bitrate)
+        busopts.check_shared(config)
     except busopts.BusOptionError as exc:
         if busopts.bus_requested(args) or "no bus interface" not in str(exc):
             raise UsageError(str(exc)) from None

@@ -1,6 +1,6 @@
 """python-canopen, an independent CANopen master, drives an emulated drive.
 
-The drive runs in real time on a python-can `virtual` bus (hostsim/realtime.py);
+The drive runs in real time on a python-can `virtual` bus (hostsim/realtime/loop.py);
 python-canopen's BaseNode402, configured from our EDS, reads the PDO configuration by
 SDO, selects cyclic synchronous torque, takes the drive to OPERATION ENABLED through the
 CiA 402 state machine and commands a torque.
