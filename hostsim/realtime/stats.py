@@ -54,6 +54,8 @@ class SideStats:
         self._last_sync_ns: int | None = None
         self._answered: set[int] = set()
         self.tpdo1_latency_us: dict[int, list[float]] = {n: [] for n in ids.DRIVE_NODE_IDS}
+        self._last_sync_rx_ns: int | None = None
+        self.tpdo1_processing_us: dict[int, list[float]] = {n: [] for n in ids.DRIVE_NODE_IDS}
 
     def on_deadline(self, late_us: int, missed: bool, now_us: int = 0, what: str = "") -> None:
         self.steps += 1
@@ -73,6 +75,10 @@ class SideStats:
         self.frames_sent += 1
         if self.frames_received:
             self.frames_sent_heard += 1
+        node = TPDO1_IDS.get(frame.can_id)
+        if node is not None and self._last_sync_rx_ns is not None:
+            # the drives side: from the SYNC's reception to this TPDO1's send, on this host
+            self.tpdo1_processing_us[node].append((sent_ns - self._last_sync_rx_ns) / 1e3)
         if frame.can_id == ids.SYNC:
             self.sync_sent_ns.append(sent_ns)
             self._last_sync_ns = sent_ns
@@ -83,6 +89,7 @@ class SideStats:
         can_id = frame.can_id
         if can_id == ids.SYNC:
             self.sync_received_ns.append(rx_ns)
+            self._last_sync_rx_ns = rx_ns
             return
         node = TPDO1_IDS.get(can_id)
         if node is not None and self._last_sync_ns is not None and node not in self._answered:
@@ -97,7 +104,13 @@ class SideStats:
             for node, samples in self.tpdo1_latency_us.items()
             if samples
         }
+        processing = {
+            str(node): distribution_us(samples)
+            for node, samples in self.tpdo1_processing_us.items()
+            if samples
+        }
         return {
+            "sync_rx_to_tpdo1_sent_us": processing or None,
             "frames_sent": self.frames_sent,
             "frames_received": self.frames_received,
             "frames_stale": self.frames_stale,
