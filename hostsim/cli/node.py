@@ -24,7 +24,7 @@ import threading
 
 from hostsim import busopts
 from hostsim.cli import args as cli_args
-from hostsim.realtime.side import ROLES
+from hostsim.realtime import ROLES
 from hostsim.scenario import DEFAULT_SCENARIO, SCENARIOS
 from hostsim.system import FRICTIONS, PLANTS, RunConfig
 
@@ -56,9 +56,24 @@ def add_side_arguments(p) -> None:
         help="seconds to run (default: until SIGINT/SIGTERM)",
     )
     p.add_argument("--seed", type=cli_args.seed, default=0, metavar="N", help="seed (0)")
-    p.add_argument("--scenario", choices=sorted(SCENARIOS), default=DEFAULT_SCENARIO)
-    p.add_argument("--plant", choices=PLANTS, default=RunConfig.plant)
-    p.add_argument("--friction", choices=FRICTIONS, default=RunConfig.friction)
+    p.add_argument(
+        "--scenario",
+        choices=sorted(SCENARIOS),
+        default=DEFAULT_SCENARIO,
+        help=f"the scenario whose reference the controller follows (default {DEFAULT_SCENARIO})",
+    )
+    p.add_argument(
+        "--plant",
+        choices=PLANTS,
+        default=RunConfig.plant,
+        help="drives side: coupled (default) or independent rods",
+    )
+    p.add_argument(
+        "--friction",
+        choices=FRICTIONS,
+        default=RunConfig.friction,
+        help="drives side: shaft friction, lugre (default) or coulomb",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument(
         "--log",

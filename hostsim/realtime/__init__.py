@@ -6,9 +6,20 @@
 - orchestrate.py: `exohil run --realtime`, both sides as two processes over one bus;
 - log.py: a python-can log of what crossed the bus, with wall-clock timestamps.
 
+Importing the package imports nothing of python-can (the CLI's light commands import it);
+`from hostsim.realtime import RealtimeNodeRunner` loads loop.py on first use.
 docs/realtime.md describes the buses, the hub and the statistics.
 """
 
-from hostsim.realtime.loop import PacedLoop, RealtimeNodeRunner
+ROLES = ("controller", "drives")
 
-__all__ = ["PacedLoop", "RealtimeNodeRunner"]
+
+def __getattr__(name):
+    if name in ("PacedLoop", "RealtimeNodeRunner"):
+        from hostsim.realtime import loop
+
+        return getattr(loop, name)
+    raise AttributeError(name)
+
+
+__all__ = ["ROLES", "PacedLoop", "RealtimeNodeRunner"]

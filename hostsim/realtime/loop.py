@@ -70,6 +70,10 @@ class PacedLoop:
         self.timers.append((due_us, action))
         self.timers.sort(key=lambda item: item[0])
 
+    def send(self, frames) -> None:
+        """Send frames from the host (not from a node): every node of the loop hears them."""
+        self._send(None, frames, self.now_us())
+
     def request_stop(self) -> None:
         """End run() at its next wake (safe from a signal handler and from other threads)."""
         self._stop_requested = True

@@ -6,7 +6,9 @@ the controller side runs the firmware's ControllerNode, the drives side the four
 Cia402Drive nodes and the plant they move. The plant advances with wall time: it is brought
 to each SYNC's reception instant (and the drives advance it on their own clock checks), and
 the friction drift is applied there, as the lockstep runner does at each SYNC delivery;
-without SYNC a host timer brings it to the wall clock every cycle it has fallen behind.
+PLANT_LEAD_US before the next SYNC is due a host timer brings it to the wall clock, so
+that a SYNC finds little left to integrate and the TPDOs leave early; without SYNC a host
+timer brings it to the wall clock every cycle it has fallen behind.
 
 Life of a side (`run`): start receiving; the controller side first sends NMT reset
 communication to all nodes, so that drives already running boot again and announce
@@ -25,16 +27,18 @@ import gc
 import time
 from dataclasses import dataclass
 
-from hostsim.realtime.loop import PacedLoop, wall_message
+from hostsim.realtime import ROLES
+from hostsim.realtime.loop import PacedLoop
 from hostsim.scenario import CLEAR_FAULT, INJECT_FAULT, OPERATOR_RESET, Scenario
 from hostsim.system import RunConfig, build_system
 from protocol import cia402, ids, nmt
 from protocol.frame import Frame
 
-ROLES = ("controller", "drives")
 # exohil hub lets a client in 50 ms after it joined: the controller's reset waits for that,
 # or the boot-ups it answers could reach the hub before the controller hears the bus
 JOIN_SETTLE_S = 0.1
+# the drives side brings the plant to the wall clock this long before the next SYNC is due
+PLANT_LEAD_US = 300
 
 
 @dataclass
@@ -80,6 +84,13 @@ class Side:
         for lugre, drift in self.system.friction_drifts:
             drift.apply(lugre, now_us * 1e-6)
         self._note_enabled()
+        # integrate most of the next cycle before its SYNC is due, so that the drives'
+        # answer to it waits for the last few hundred microseconds of plant only
+        lead = min(PLANT_LEAD_US, self.config.cycle_us // 2)
+        self.loop.at(now_us + self.config.cycle_us - lead, self._plant_ahead)
+
+    def _plant_ahead(self, now_us: int) -> None:
+        self.system.plant.advance_to(now_us)
 
     def _note_enabled(self) -> None:
         for i, drive in enumerate(self.system.drives):
@@ -158,8 +169,7 @@ class Side:
         """NMT reset communication to all nodes; the boot-ups the controller waits for are
         those that follow it, not any that were on the bus before."""
         self.loop.ignore_before_s = time.time()
-        frame = nmt.command_frame(nmt.CMD_RESET_COMMUNICATION, 0)
-        self.loop._send(None, [frame], self.loop.now_us())
+        self.loop.send([nmt.command_frame(nmt.CMD_RESET_COMMUNICATION, 0)])
 
     def _quiesce(self) -> None:
         loop = self.loop
@@ -208,6 +218,3 @@ class Side:
             out["drives"] = drives
             out["plant_time_s"] = plant.now_us / 1e6
         return out
-
-
-__all__ = ["ROLES", "Side", "SideOptions", "wall_message"]

@@ -12,8 +12,8 @@ import signal
 
 import canopen
 import pytest
-from conftest import exohil, last_json
 from repo_paths import EDS
+from rt_helpers import exohil, last_json
 
 from hostsim.hub import SocketcandHub
 from protocol import cia402, contract
@@ -58,6 +58,7 @@ def test_python_canopen_reads_the_identity_and_enables_drive_2_over_the_hub(chil
             node.sdo.RESPONSE_TIMEOUT = 3.0
             node.TIMEOUT_SWITCH_STATE_FINAL = 10.0
             node.TIMEOUT_SWITCH_STATE_SINGLE = 5.0
+            node.TIMEOUT_CHECK_TPDO = 5.0
             node.nmt.wait_for_heartbeat(timeout=60.0)
             assert node.sdo[0x1000].raw == contract.DEVICE_TYPE_CIA402_SERVO
             identity = node.sdo[0x1018]

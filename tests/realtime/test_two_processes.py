@@ -10,7 +10,7 @@ import time
 
 import can
 import pytest
-from conftest import exohil, last_json
+from rt_helpers import exohil, last_json, rt_priority_args
 
 from hostsim import busopts
 from hostsim.hub import SocketcandHub
@@ -125,6 +125,7 @@ def test_a_killed_controller_leaves_the_drives_to_time_out_into_a_safe_stop(chil
             "host=127.0.0.1",
             "port=%d" % hub.port,
         ]
+        bus_args += rt_priority_args()
         drives = exohil("node", "drives", "--json", "--sync-timeout-cycles", "25", *bus_args)
         children.append(drives)
         watcher = busopts.open_bus(config)
