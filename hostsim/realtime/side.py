@@ -5,10 +5,9 @@ and plant as lockstep, from the same configuration and seed) and keep their part
 the controller side runs the firmware's ControllerNode, the drives side the four
 Cia402Drive nodes and the plant they move. The plant advances with wall time: it is brought
 to each SYNC's reception instant (and the drives advance it on their own clock checks), and
-the friction drift is applied there, as the lockstep runner does at each SYNC delivery;
-PLANT_LEAD_US before the next SYNC is due a host timer brings it to the wall clock, so
-that a SYNC finds little left to integrate and the TPDOs leave early; without SYNC a host
-timer brings it to the wall clock every cycle it has fallen behind.
+the friction drift is applied there, as the lockstep runner does at each SYNC delivery
+(between SYNCs the drives' own limit checks advance it every millisecond); without SYNC a
+host timer brings it to the wall clock every cycle it has fallen behind.
 
 Life of a side (`run`): start receiving; the controller side first sends NMT reset
 communication to all nodes, so that drives already running boot again and announce
@@ -37,8 +36,6 @@ from protocol.frame import Frame
 # exohil hub lets a client in 50 ms after it joined: the controller's reset waits for that,
 # or the boot-ups it answers could reach the hub before the controller hears the bus
 JOIN_SETTLE_S = 0.1
-# the drives side brings the plant to the wall clock this long before the next SYNC is due
-PLANT_LEAD_US = 300
 
 
 @dataclass
@@ -84,13 +81,6 @@ class Side:
         for lugre, drift in self.system.friction_drifts:
             drift.apply(lugre, now_us * 1e-6)
         self._note_enabled()
-        # integrate most of the next cycle before its SYNC is due, so that the drives'
-        # answer to it waits for the last few hundred microseconds of plant only
-        lead = min(PLANT_LEAD_US, self.config.cycle_us // 2)
-        self.loop.at(now_us + self.config.cycle_us - lead, self._plant_ahead)
-
-    def _plant_ahead(self, now_us: int) -> None:
-        self.system.plant.advance_to(now_us)
 
     def _note_enabled(self) -> None:
         for i, drive in enumerate(self.system.drives):
