@@ -40,7 +40,8 @@ import zlib
 import numpy as np
 
 CAMPAIGN_KEYS = {"seed", "base", "repeat", "timeout_s", "group_by", "worst", "exclude", "name"}
-# a case's summary is its row: options that write elsewhere or change the output have no place
+# a case's summary is its row: options that write elsewhere, change the output or leave
+# lockstep (real time, buses) have no place
 FORBIDDEN = {
     "log": "--log",
     "record": "--record",
@@ -48,6 +49,14 @@ FORBIDDEN = {
     "mirror": "--mirror",
     "json": "--json",
     "no_progress": "--no-progress",
+    "realtime": "--realtime",
+    "interface": "-i/--interface",
+    "channel": "-c/--channel",
+    "bus_kwargs": "--bus-kwargs",
+    "allow_non_loopback": "--allow-non-loopback",
+    "bus_timeout": "--bus-timeout",
+    "rt_priority": "--rt-priority",
+    "sync_timeout_cycles": "--sync-timeout-cycles",
 }
 _PLACEHOLDER = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)(?:([-+*])([0-9.]+(?:[eE][-+]?[0-9]+)?))?\}")
 
@@ -169,15 +178,16 @@ class Campaign:
         """Parse every case as `exohil run` would; the first that does not parse is the
         error (nothing has run yet)."""
         from hostsim.campaign.case import parse_case
-        from hostsim.cli.main import UsageError
+        from hostsim.cli.main import UsageError, run_parser
 
+        defaults = run_parser().parse_args([])
         for case in cases:
             try:
                 ns, _, _ = parse_case(list(case.args))
             except UsageError as exc:
                 raise CampaignError(f"case {_describe(case)}: {exc}") from None
             for attr, option in FORBIDDEN.items():
-                if getattr(ns, attr, None):
+                if getattr(ns, attr, None) != getattr(defaults, attr, None):
                     raise CampaignError(
                         f"case {_describe(case)}: {option} has no place in a campaign "
                         "(each case's summary is its row; replay a case to log it)"
