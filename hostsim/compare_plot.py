@@ -103,14 +103,15 @@ def plot_comparison(result, out_dir: str) -> list[str]:
     fig.suptitle("Fig 10 - rod forces at the straps, %s: %s" % (proposal.tracker_name, where))
     save(fig, "fig10_rod_forces.png")
 
-    fig, axes = plt.subplots(2, 1, figsize=(12, 8), sharex=True, sharey=True, layout="constrained")
+    # each panel on its own scale: the baseline's errors are tens of times the proposal's
+    fig, axes = plt.subplots(2, 1, figsize=(12, 8), sharex=True, layout="constrained")
     for ax, name in zip(axes, (BASELINE, PROPOSAL), strict=True):
         run = result.runs[name][0]
         err = run.traces["error_mm"]
         for rod in range(4):
             e = err[:, rod]
             ok = np.isfinite(e)
-            label = "rod %d  rms %.3f, max %.3f mm" % (
+            label = "rod %d  rms %.4f, max %.4f mm" % (
                 rod + 1,
                 np.sqrt(np.mean(e[ok] ** 2)),
                 np.max(np.abs(e[ok])),
@@ -123,26 +124,32 @@ def plot_comparison(result, out_dir: str) -> list[str]:
     fig.suptitle("Fig 11 - tracking errors (reference - plant): %s" % where)
     save(fig, "fig11_tracking_errors.png")
 
-    fig, ax = plt.subplots(figsize=(12, 6), layout="constrained")
-    for name, runs in result.runs.items():
-        if name in result.same_run:
-            continue  # the same run as another entry: one curve
-        run = runs[0]
-        e = run.traces["error_mm"]
-        s12 = e[:, 0] - e[:, 1]
-        ok = np.isfinite(s12)
-        colour, style = STRATEGY_STYLE[name]
-        who = run.tracker_name
-        if name == BASELINE:
-            who = "pd baseline (pd, parallel)"
-        elif "+" not in who:
-            who += "+parallel"
-        label = "%s  rms %.3f mm" % (who, np.sqrt(np.mean(s12[ok] ** 2)))
-        lw = 1.4 if name == PROPOSAL else 0.9
-        ax.plot(run.traces["time_s"], s12, color=colour, ls=style, lw=lw, label=label)
-    ax.axhline(0.0, color="black", lw=0.5)
-    shade(ax)
-    _finish(ax, "sync error e1 - e2 [mm]", ncol=3)
+    # top: every combination on one axis, as the paper's Fig 12; bottom: the tracker's
+    # strategies alone, on the scale their differences need
+    fig, axes = plt.subplots(2, 1, figsize=(12, 9), sharex=True, layout="constrained")
+    for ax, with_baseline in zip(axes, (True, False), strict=True):
+        for name, runs in result.runs.items():
+            if name in result.same_run:
+                continue  # the same run as another entry: one curve
+            if name == BASELINE and not with_baseline:
+                continue
+            run = runs[0]
+            e = run.traces["error_mm"]
+            s12 = e[:, 0] - e[:, 1]
+            ok = np.isfinite(s12)
+            colour, style = STRATEGY_STYLE[name]
+            who = run.tracker_name
+            if name == BASELINE:
+                who = "pd baseline (pd, parallel)"
+            elif "+" not in who:
+                who += "+parallel"
+            label = "%s  rms %.4f mm" % (who, np.sqrt(np.mean(s12[ok] ** 2)))
+            lw = 1.4 if name == PROPOSAL else 0.9
+            ax.plot(run.traces["time_s"], s12, color=colour, ls=style, lw=lw, label=label)
+        ax.axhline(0.0, color="black", lw=0.5)
+        shade(ax)
+        ax.set_title("every combination" if with_baseline else "the tracker's strategies alone")
+        _finish(ax, "sync error e1 - e2 [mm]", ncol=3, xlabel=ax is axes[-1])
     fig.suptitle("Fig 12 - rod 1 vs rod 2 synchronisation error (on tracking errors): %s" % where)
     save(fig, "fig12_sync_error.png")
     return paths

@@ -12,9 +12,11 @@ expects, as python-can 4's client does it:
                                                      CHANNEL (id, wall-clock s.us, data)
 
 A client receives the frames of the other clients on its channel, never its own (as a CAN
-controller does not hear itself). A client joins the bus a short moment (`join_delay_s`)
-after its `< ok >` to `< rawmode >`: python-can reads that `< ok >` with one recv() and
-would take a frame in the same read for a bad answer. `< echo >` is answered; other
+controller does not hear itself). Frames for a client are held for a short moment
+(`join_delay_s`) after its `< ok >` to `< rawmode >` and then delivered in order: python-can
+reads that `< ok >` with one recv() and would take a frame in the same read for a bad
+answer, and a client may send as soon as it has joined (a drive's boot-up), so an answer to
+its first frame must not be lost. `< echo >` is answered; other
 socketcand modes (bcmmode, control mode) are answered with `< error ... >`.
 
 A client that does not read is not waited for: past `max_backlog_bytes` of unsent data its
@@ -41,7 +43,17 @@ class HubError(ValueError):
 
 
 class _Client:
-    __slots__ = ("sock", "inbuf", "outbuf", "channel", "joined_ns", "peer", "dropped", "writing")
+    __slots__ = (
+        "sock",
+        "inbuf",
+        "outbuf",
+        "channel",
+        "joined_ns",
+        "held",
+        "peer",
+        "dropped",
+        "writing",
+    )
 
     def __init__(self, sock, peer):
         self.sock = sock
@@ -50,6 +62,7 @@ class _Client:
         self.outbuf = bytearray()
         self.channel = None
         self.joined_ns = None  # rawmode: frames flow from this monotonic time on
+        self.held: list[bytes] = []  # frames for it before joined_ns, delivered then
         self.dropped = 0
         self.writing = False  # registered for EVENT_WRITE: its socket's buffer was full
 
@@ -136,7 +149,7 @@ class SocketcandHub:
     def _serve(self) -> None:
         try:
             while not self._stopping:
-                for key, events in self._sel.select():
+                for key, events in self._sel.select(self._release_held()):
                     sock = key.fileobj
                     if sock is self._server:
                         self._accept()
@@ -152,6 +165,23 @@ class SocketcandHub:
                             self._flush(client)
         except BaseException as exc:  # kept for the owner; the hub must not die silently
             self.error = exc
+
+    def _release_held(self):
+        """Deliver the held frames of clients whose join moment has passed; the time to
+        the next such moment (s), or None when nothing is held."""
+        now = time.monotonic_ns()
+        wait_ns = None
+        for client in list(self._clients.values()):
+            if not client.held:
+                continue
+            if now >= client.joined_ns:
+                held, client.held = client.held, []
+                for line in held:
+                    self._queue(client, line)
+            else:
+                left = client.joined_ns - now
+                wait_ns = left if wait_ns is None else min(wait_ns, left)
+        return None if wait_ns is None else wait_ns / 1e9
 
     def _accept(self) -> None:
         try:
@@ -242,12 +272,10 @@ class SocketcandHub:
         ).encode("ascii")
         mono = time.monotonic_ns()
         for client in list(self._clients.values()):
-            if (
-                client is sender
-                or client.channel != sender.channel
-                or client.joined_ns is None
-                or mono < client.joined_ns
-            ):
+            if client is sender or client.channel != sender.channel or client.joined_ns is None:
+                continue
+            if mono < client.joined_ns:  # joining: held, delivered when it has joined
+                client.held.append(line)  # the serve loop's select times the release
                 continue
             if len(client.outbuf) > self.max_backlog_bytes:
                 client.dropped += 1

@@ -123,7 +123,8 @@ def test_a_python_canopen_session_with_our_drive_passes_the_check(tmp_path):
         for k in range(400):
             bus.advance_to(t)
             received.clear()
-            network.sync.transmit()
+            # the set-up's 0x1019 makes the drive expect SYNC with its counter, 1..240
+            network.sync.transmit(k % contract.SYNC_COUNTER_OVERFLOW + 1)
             assert received.wait(5.0), f"no TPDO1 after SYNC {k}"
             state = cia402.state_from_statusword(node.statusword)
             controlword = cia402.enable_controlword(state)

@@ -54,6 +54,25 @@ def test_two_python_can_clients_exchange_frames():
                 bus.shutdown()
 
 
+@pytest.mark.timeout(60)
+def test_a_frame_sent_while_a_client_joins_reaches_it_once_joined():
+    # a drive sends its boot-up as soon as its bus is open, and a master answers at once:
+    # the answer must reach the drive although it arrives within the drive's join moment
+    with SocketcandHub(port=0, join_delay_s=0.3) as hub:
+        master = busopts.open_bus(hub.bus_kwargs("exohil"))
+        try:
+            time.sleep(0.4)  # the master has joined
+            drive = busopts.open_bus(hub.bus_kwargs("exohil"))
+            try:
+                master.send(can.Message(arbitration_id=0x602, data=bytes(8), is_extended_id=False))
+                got = recv_all(drive, 1)
+                assert [(m.arbitration_id, bytes(m.data)) for m in got] == [(0x602, bytes(8))]
+            finally:
+                drive.shutdown()
+        finally:
+            master.shutdown()
+
+
 def test_the_hub_refuses_a_non_loopback_address_unless_told():
     with pytest.raises(HubError, match="not a loopback address"):
         SocketcandHub("0.0.0.0", 0)

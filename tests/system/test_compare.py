@@ -106,6 +106,9 @@ def test_fig12_draws_every_strategy_once(tmp_path, monkeypatch):
         "pd+deviation_coupling",
         "pd+mean_deviation_coupling",
     ]
+    bottom = drawn["fig12_sync_error.png"][1][1]
+    # the tracker's strategies alone, without the baseline that sets the top panel's scale
+    assert [lb.split()[0] for lb in bottom if not lb.startswith("_")] == labels[1:]
     fig11 = drawn["fig11_tracking_errors.png"]
     assert [title for title, _ in fig11] == ["pd (PD baseline)", "pd+mean_deviation_coupling"]
     assert all(len(lines) >= 4 for _, lines in fig11)

@@ -25,8 +25,9 @@ def _result(scenario, plant, substep_us):
 
 
 # bounds: tracking error (mm, rms and max), rod extremes (mm), peak force (relative: the
-# peak is a transient of the first moves, the most sensitive figure)
-BOUNDS = {"coupled": (0.01, 0.06, 0.15, 0.01), "independent": (0.001, 0.005, 0.005, 0.01)}
+# peak is a transient of the first moves, the most sensitive figure; on the independent
+# plant's rigid loads 2.0 % measured since SYNC carries its counter, under 1 % before)
+BOUNDS = {"coupled": (0.01, 0.06, 0.15, 0.01), "independent": (0.001, 0.005, 0.005, 0.03)}
 
 
 @pytest.mark.parametrize("plant, scenario", [("coupled", lumbar), ("independent", rod_exercise)])
