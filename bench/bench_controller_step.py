@@ -1,6 +1,6 @@
 """Cost of the whole controller step (one control cycle) on CPython and on MicroPython.
 
-    python bench/bench_controller_step.py [--tracker pd|backstepping] [--duration S]
+    python bench/bench_controller_step.py [--tracker pd|backstepping] [--sync NAME] [--duration S]
 
 Records a lockstep run of the default scenario (lumbar, coupled plant, LuGre friction)
 with the chosen tracker (default backstepping) for --duration simulated seconds (default
@@ -55,6 +55,13 @@ def build(spec):
         tracker = BacksteppingConfig(*spec["backstepping"])
     else:
         tracker = RodPdConfig(*spec["pd"])
+    if spec.get("sync"):
+        from firmware import synchronisation
+
+        name, args = spec["sync"]
+        tracker = synchronisation.SynchronisedTrackerConfig(
+            tracker, getattr(synchronisation, name)(*args)
+        )
     reference = PostureMotion(rehab_motion.lumbar(ramp_us=spec["ramp_us"]))
     return ControllerNode(ControllerConfig(tracker, reference, cycle_us=spec["cycle_us"]))
 
@@ -138,11 +145,27 @@ def replay(spec, events):
     }
 
 
-def record(tracker, duration_s):
+# the constructor arguments of each strategy's configuration, by class
+SYNC_ARGS = {
+    "MeanDeviationCouplingConfig": (
+        "c_per_s_q16",
+        "kp_permille_per_inc_q24",
+        "kd_permille_per_inc_s_q24",
+        "rho_permille",
+        "phi_inc_s",
+        "limit_permille",
+    ),
+}
+LINEAR_SYNC_ARGS = ("kp_permille_per_inc_q24", "kd_permille_per_inc_s_q24", "limit_permille")
+
+
+def record(tracker, duration_s, sync="parallel"):
     from hostsim.runner import LockstepRunner, RunConfig
     from hostsim.scenario import LUMBAR_RAMP_US, lumbar
 
-    runner = LockstepRunner(lumbar(), RunConfig(duration_s=duration_s, seed=0, tracker=tracker))
+    runner = LockstepRunner(
+        lumbar(), RunConfig(duration_s=duration_s, seed=0, tracker=tracker, sync=sync)
+    )
     ctrl = runner.controller
     events, outputs = [], []
     receive, step = ctrl.receive, ctrl.step
@@ -160,6 +183,13 @@ def record(tracker, duration_s):
     ctrl.receive, ctrl.step = rec_receive, rec_step
     runner.run()
     tc = ctrl.config.tracker
+    sync_spec = None
+    if sync != "parallel":
+        config = tc.sync
+        name = type(config).__name__
+        fields = SYNC_ARGS.get(name, LINEAR_SYNC_ARGS)
+        sync_spec = [name, [getattr(config, field) for field in fields]]
+        tc = tc.tracker
     if tracker == "backstepping":
         tracker_spec = {"backstepping": tc.args()}
     else:
@@ -175,6 +205,7 @@ def record(tracker, duration_s):
             ]
         }
     spec = dict(tracker_spec)  # (MicroPython parses this file too: no ** in displays)
+    spec["sync"] = sync_spec
     spec["ramp_us"] = LUMBAR_RAMP_US
     spec["cycle_us"] = ctrl.config.cycle_us
     spec["events"] = events
@@ -193,9 +224,20 @@ def main_cpython(argv):
     sys.path.insert(0, str(root))
     ap = argparse.ArgumentParser(description="cost of the whole controller step")
     ap.add_argument("--tracker", choices=("pd", "backstepping"), default="backstepping")
+    ap.add_argument(
+        "--sync",
+        choices=(
+            "parallel",
+            "master_slave",
+            "relative_coupling",
+            "deviation_coupling",
+            "mean_deviation_coupling",
+        ),
+        default="parallel",
+    )
     ap.add_argument("--duration", type=float, default=7.0)
     args = ap.parse_args(argv)
-    spec, recorded = record(args.tracker, args.duration)
+    spec, recorded = record(args.tracker, args.duration, args.sync)
     want = 0
     for frames in recorded:
         want = checksum(want, frames)
@@ -220,7 +262,10 @@ def main_cpython(argv):
     for r in results:
         if r["output_checksum"] != want:
             sys.exit("the %s replay differs from the recorded run" % r["interpreter"])
-    print("tracker %s, %.1f s of lumbar (coupled, lugre), seed 0" % (args.tracker, args.duration))
+    print(
+        "tracker %s, sync %s, %.1f s of lumbar (coupled, lugre), seed 0"
+        % (args.tracker, args.sync, args.duration)
+    )
     for r in results:
         print(json.dumps(r))
 
