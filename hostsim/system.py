@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from firmware.controller import ControllerConfig, ControllerNode
+from firmware.supervisor import SupervisorConfig
 from hostsim.drive.node import Cia402Drive, DriveConfig
 from hostsim.plant.coupled import CoupledParams, CoupledPlant
 from hostsim.plant.friction import LuGre, LuGreParams, default_friction_drift
@@ -137,9 +138,31 @@ def attach_friction(plant, kind: str, rng: np.random.Generator) -> list:
     return pairs
 
 
+# the supervisor's strap stiffness for a plant without straps (the independent plant's rigid
+# loads): its load-cell correction F / k of the rod lengths vanishes, as their sag does
+RIGID_N_PER_M = 1 << 30
+
+
+def supervisor_strap_N_m(cfg: RunConfig) -> int:
+    """The stiffness the supervisor corrects rod lengths with (firmware/posture_monitor.py):
+    the coupled plant's straps as configured (--strap-stiffness), none for rigid loads."""
+    if cfg.plant != "coupled":
+        return RIGID_N_PER_M
+    coupled = cfg.coupled or CoupledParams()
+    return max(1, round(coupled.strap.stiffness_N_per_m))
+
+
 def controller_config(cfg: RunConfig, scenario: Scenario) -> ControllerConfig:
     tracker = synchronised(tracker_config_for(cfg), cfg)
-    return ControllerConfig(tracker, scenario.reference, cycle_us=cfg.cycle_us)
+    defaults = ControllerConfig(tracker, scenario.reference, cycle_us=cfg.cycle_us)
+    supervisor = SupervisorConfig(
+        tracker.torque_limit_permille,
+        heartbeat_timeout_us=defaults.supervisor.heartbeat_timeout_us,
+        strap_N_m=supervisor_strap_N_m(cfg),
+    )
+    return ControllerConfig(
+        tracker, scenario.reference, cycle_us=cfg.cycle_us, supervisor=supervisor
+    )
 
 
 def build_system(cfg: RunConfig, scenario: Scenario) -> System:

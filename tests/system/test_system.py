@@ -148,3 +148,36 @@ def test_one_overrun_is_tolerated_two_in_a_row_stop_with_an_emcy(running_runner)
         assert (ctrl.telemetry()["phase"] == "STOPPED") == stops
         emcys = [emcy.parse_emcy(f)[0] for f in sent if f.can_id == ids.emcy_id(ctrl.node_id)]
         assert emcys == ([emcy.SUP_STEP_OVERRUN] if stops else [])
+
+
+def test_the_supervisor_corrects_sag_with_the_plants_own_straps():
+    import dataclasses
+
+    from hostsim.plant.coupled import CoupledParams
+    from hostsim.scenario import rod_exercise
+    from hostsim.system import RIGID_N_PER_M, controller_config
+
+    params = CoupledParams()
+    soft = dataclasses.replace(
+        params, strap=dataclasses.replace(params.strap, stiffness_N_per_m=5000.0)
+    )
+    assert controller_config(RunConfig(), lumbar()).supervisor.strap_N_m == 20000
+    assert controller_config(RunConfig(coupled=soft), lumbar()).supervisor.strap_N_m == 5000
+    rigid = controller_config(RunConfig(plant="independent"), rod_exercise())
+    assert rigid.supervisor.strap_N_m == RIGID_N_PER_M
+
+
+def test_rigid_loads_acceleration_is_no_force_fight():
+    # the independent plant's load cells read their loads' acceleration: corrected as strap
+    # sag they made an FK residual of 6.3 mm here and a false force-fight stop within 3 s
+    from hostsim.scenario import rod_exercise
+
+    cfg = RunConfig(
+        duration_s=3.0,
+        seed=3,
+        plant="independent",
+        tracker="backstepping",
+        sync="mean_deviation_coupling",
+    )
+    out = LockstepRunner(rod_exercise(), cfg).run().as_dict()
+    assert out["controller_phase"] == "RUN", out["controller"]["stop_reason"]
