@@ -42,10 +42,21 @@ except ImportError:  # MicroPython: microsecond ticks that wrap
     INTERPRETER = "micropython"
 
 
-def build(header):
-    spec = header["tracker"]
+def make(spec):
+    """The configuration a {module, class, kwargs} description names (nested ones too)."""
     module = __import__(spec["module"], None, None, [spec["class"]])
-    tracker = getattr(module, spec["class"])(**spec["kwargs"])
+    if "args" in spec:
+        return getattr(module, spec["class"])(*spec["args"])
+    kwargs = {}
+    for name, value in spec["kwargs"].items():
+        if isinstance(value, dict) and "class" in value:
+            value = make(value)
+        kwargs[name] = value
+    return getattr(module, spec["class"])(**kwargs)
+
+
+def build(header):
+    tracker = make(header["tracker"])
     reference = PostureMotion(rehab_motion.lumbar(ramp_us=header["ramp_us"]))
     return ControllerNode(ControllerConfig(tracker, reference, cycle_us=header["cycle_us"]))
 

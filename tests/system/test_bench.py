@@ -115,3 +115,22 @@ def test_cost_clock_books_nested_time_to_the_inner_account(monkeypatch):
 
     costs.wrap(drive_step, "drives")()
     assert cost == {"drives": 5, "plant": 5}
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize(
+    "tracker, sync", [("pd", "parallel"), ("backstepping", "mean_deviation_coupling")]
+)
+def test_the_firmware_replay_rebuilds_any_tracker_configuration(tmp_path, tracker, sync):
+    # the replay rebuilds the recorded tracker from its description: a synchronised
+    # tracker nests its base tracker and strategy, which must come back as they were
+    from hostsim.bench import firmware_step, python_exe
+
+    events = tmp_path / "events.txt"
+    assert firmware_step.record(events, 0.6, tracker=tracker, sync=sync) > 0
+    header = json.loads(events.read_text().splitlines()[0])
+    if sync != "parallel":
+        assert header["tracker"]["class"] == "SynchronisedTrackerConfig"
+        assert header["tracker"]["kwargs"]["tracker"]["class"] == "BacksteppingConfig"
+    out = firmware_step.replay([python_exe()], events)
+    assert out["cycles"] >= 0 and "modules_ns" in out
