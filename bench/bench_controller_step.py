@@ -145,23 +145,10 @@ def replay(spec, events):
     }
 
 
-# the constructor arguments of each strategy's configuration, by class
-SYNC_ARGS = {
-    "MeanDeviationCouplingConfig": (
-        "c_per_s_q16",
-        "kp_permille_per_inc_q24",
-        "kd_permille_per_inc_s_q24",
-        "rho_permille",
-        "phi_inc_s",
-        "limit_permille",
-    ),
-}
-LINEAR_SYNC_ARGS = ("kp_permille_per_inc_q24", "kd_permille_per_inc_s_q24", "limit_permille")
-
-
 def record(tracker, duration_s, sync="parallel"):
     from hostsim.runner import LockstepRunner, RunConfig
     from hostsim.scenario import LUMBAR_RAMP_US, lumbar
+    from hostsim.trackers import constructor_args
 
     runner = LockstepRunner(
         lumbar(), RunConfig(duration_s=duration_s, seed=0, tracker=tracker, sync=sync)
@@ -185,25 +172,9 @@ def record(tracker, duration_s, sync="parallel"):
     tc = ctrl.config.tracker
     sync_spec = None
     if sync != "parallel":
-        config = tc.sync
-        name = type(config).__name__
-        fields = SYNC_ARGS.get(name, LINEAR_SYNC_ARGS)
-        sync_spec = [name, [getattr(config, field) for field in fields]]
+        sync_spec = [type(tc.sync).__name__, constructor_args(tc.sync)]
         tc = tc.tracker
-    if tracker == "backstepping":
-        tracker_spec = {"backstepping": tc.args()}
-    else:
-        tracker_spec = {
-            "pd": [
-                tc.kp_permille_per_inc_q24,
-                tc.kd_permille_per_inc_s_q24,
-                tc.kv_permille_per_inc_s_q24,
-                tc.ka_permille_per_inc_s2_q24,
-                tc.coulomb_permille,
-                tc.coulomb_band_inc_s,
-                tc.torque_limit_permille,
-            ]
-        }
+    tracker_spec = {tracker: constructor_args(tc)}
     spec = dict(tracker_spec)  # (MicroPython parses this file too: no ** in displays)
     spec["sync"] = sync_spec
     spec["ramp_us"] = LUMBAR_RAMP_US

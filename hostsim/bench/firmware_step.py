@@ -27,27 +27,6 @@ def micropython_exe() -> str | None:
     return os.environ.get("EXOHIL_MICROPYTHON") or shutil.which("micropython")
 
 
-def describe(config) -> dict:
-    """A firmware configuration as {module, class, kwargs}: its constructor's arguments, read
-    back from the same-named attributes, or {module, class, args} for one that gives its
-    positional arguments by args(); nested firmware configurations (a synchronised
-    tracker's base tracker and strategy) described the same way."""
-    import inspect
-
-    cls = type(config)
-    if hasattr(config, "args"):  # a positional configuration (BacksteppingConfig(*values))
-        return {"module": cls.__module__, "class": cls.__name__, "args": list(config.args())}
-    kwargs = {}
-    for name in inspect.signature(cls.__init__).parameters:
-        if name == "self":
-            continue
-        value = getattr(config, name)
-        if type(value).__module__.startswith("firmware."):
-            value = describe(value)
-        kwargs[name] = value
-    return {"module": cls.__module__, "class": cls.__name__, "kwargs": kwargs}
-
-
 def record(path: Path, duration_s: float, **run_options) -> int:
     """Write the replay file of a default run of duration_s (RunConfig fields in
     run_options change it, e.g. tracker and sync); returns the number of events."""
@@ -56,6 +35,8 @@ def record(path: Path, duration_s: float, **run_options) -> int:
 
     scenario = SCENARIOS[DEFAULT_SCENARIO]()
     runner = LockstepRunner(scenario, RunConfig(duration_s=duration_s, **run_options))
+    from hostsim.trackers import describe
+
     ctrl = runner.controller
     header = {
         "tracker": describe(ctrl.config.tracker),

@@ -14,6 +14,7 @@ from repo_paths import ROOT
 
 from hostsim.runner import LockstepRunner, RunConfig
 from hostsim.scenario import LUMBAR_RAMP_US, lumbar, rod_exercise
+from hostsim.trackers import constructor_args
 
 MICROPYTHON = shutil.which("micropython")
 
@@ -37,19 +38,6 @@ def replay_on_micropython(tmp_path, spec):
     )
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout)
-
-
-SYNC_ARGS = {
-    "MasterSlaveConfig": ("kp_permille_per_inc_q24", "kd_permille_per_inc_s_q24", "limit_permille"),
-    "MeanDeviationCouplingConfig": (
-        "c_per_s_q16",
-        "kp_permille_per_inc_q24",
-        "kd_permille_per_inc_s_q24",
-        "rho_permille",
-        "phi_inc_s",
-        "limit_permille",
-    ),
-}
 
 
 def _record(scenario, duration_s, tracker="pd", sync="parallel"):
@@ -78,27 +66,11 @@ def _record(scenario, duration_s, tracker="pd", sync="parallel"):
     tc = ctrl.config.tracker
     sync_spec = None
     if sync != "parallel":
-        config = tc.sync
-        name = type(config).__name__
-        sync_spec = [name, [getattr(config, field) for field in SYNC_ARGS[name]]]
+        sync_spec = [type(tc.sync).__name__, constructor_args(tc.sync)]
         tc = tc.tracker
     ref = ctrl.config.reference
-    if tracker != "pd":
-        tracker_spec = {tracker: tc.args()}
-    else:
-        tracker_spec = {
-            "pd": [
-                tc.kp_permille_per_inc_q24,
-                tc.kd_permille_per_inc_s_q24,
-                tc.kv_permille_per_inc_s_q24,
-                tc.ka_permille_per_inc_s2_q24,
-                tc.coulomb_permille,
-                tc.coulomb_band_inc_s,
-                tc.torque_limit_permille,
-            ]
-        }
     spec = {
-        **tracker_spec,
+        tracker: constructor_args(tc),
         "sync": sync_spec,
         "reference": (
             ["rod_moves", [[s.repeat, [list(m) for m in s.moves]] for s in ref.sequences]]
