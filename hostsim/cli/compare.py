@@ -20,6 +20,7 @@ import math
 import sys
 
 from hostsim.cli import args as cli_args
+from hostsim.cli.progress import simulated_seconds_bar
 from hostsim.scenario import DEFAULT_SCENARIO, SCENARIOS
 from hostsim.system import PLANTS
 
@@ -138,21 +139,9 @@ def cmd_compare(args) -> int:
         push = compare.disturbance(duration, force)
     seeds = list(range(args.seeds))
     total = compare.total_simulated_s(args.tracker, len(seeds), duration)
-    bar = None
     progress = None
-    if not args.no_progress:
-        from tqdm import tqdm
-
-        bar = tqdm(
-            total=round(total, 3),
-            unit="s",
-            delay=1.0,
-            disable=None,
-            desc="simulated",
-            leave=False,
-            file=sys.stderr,
-            bar_format="{desc} {n:.1f}/{total:.1f} s |{bar}| {elapsed}<{remaining}",
-        )
+    bar = simulated_seconds_bar(total, not args.no_progress)
+    if bar is not None:
 
         def progress(done_s: float) -> None:
             bar.update(done_s - bar.n)

@@ -55,6 +55,7 @@ from hostsim.cli import protocol as cli_protocol
 from hostsim.cli import replay as cli_replay
 from hostsim.cli import scenarios as cli_scenarios
 from hostsim.cli import verdict as cli_verdict
+from hostsim.cli.progress import simulated_seconds_bar
 from hostsim.plant.coupled import CoupledParams, StrapParams, TrunkParams
 from hostsim.report import format_summary
 from hostsim.scenario import DEFAULT_SCENARIO, SCENARIOS
@@ -388,19 +389,8 @@ def cmd_run(args) -> int:
             mirror = BusMirror(mirror_bus)
             runner.add_listener(mirror)
         progress = None
-        if not args.no_progress and sys.stderr.isatty():  # tqdm shows nothing elsewhere
-            from tqdm import tqdm
-
-            bar = tqdm(
-                total=round(duration, 3),
-                unit="s",
-                delay=1.0,
-                disable=None,
-                desc="simulated",
-                leave=False,
-                file=sys.stderr,
-                bar_format="{desc} {n:.1f}/{total:.1f} s |{bar}| {elapsed}<{remaining}",
-            )
+        bar = simulated_seconds_bar(duration, not args.no_progress)
+        if bar is not None:
 
             def progress(t_us: int) -> None:
                 bar.update(t_us / 1e6 - bar.n)
