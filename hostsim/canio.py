@@ -35,9 +35,10 @@ LOG_EPOCH_S = 1767225600  # 2026-01-01T00:00:00Z
 LOG_SUFFIXES = (".log", ".asc", ".blf", ".trc", ".csv", ".mf4")
 
 
-def to_message(frame: Frame, now_us: int, channel: str = CHANNEL) -> can.Message:
+def message(frame: Frame, timestamp: float, channel: str | None = None) -> can.Message:
+    """A frame as python-can's Message, stamped `timestamp` (s)."""
     return can.Message(
-        timestamp=LOG_EPOCH_S + now_us / 1e6,
+        timestamp=timestamp,
         arbitration_id=frame.can_id,
         data=b"" if frame.is_remote else frame.data,
         dlc=frame.dlc,
@@ -47,6 +48,11 @@ def to_message(frame: Frame, now_us: int, channel: str = CHANNEL) -> can.Message
         channel=channel,
         check=False,
     )
+
+
+def to_message(frame: Frame, now_us: int, channel: str = CHANNEL) -> can.Message:
+    """A frame of virtual time now_us, as our logs stamp it (from LOG_EPOCH_S)."""
+    return message(frame, LOG_EPOCH_S + now_us / 1e6, channel)
 
 
 def from_message(msg: can.Message) -> Frame:

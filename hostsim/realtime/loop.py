@@ -22,7 +22,7 @@ import time
 
 import can
 
-from hostsim.canio import from_message
+from hostsim.canio import from_message, message
 from hostsim.realtime.stats import SideStats
 from protocol.frame import Frame
 
@@ -30,16 +30,7 @@ _STOP = object()
 
 
 def wall_message(frame: Frame) -> can.Message:
-    return can.Message(
-        timestamp=time.time(),
-        arbitration_id=frame.can_id,
-        data=b"" if frame.is_remote else frame.data,
-        dlc=frame.dlc,
-        is_extended_id=frame.is_extended,
-        is_remote_frame=frame.is_remote,
-        is_fd=frame.is_fd,
-        check=False,
-    )
+    return message(frame, time.time())
 
 
 class PacedLoop:
