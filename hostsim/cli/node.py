@@ -227,28 +227,15 @@ class _Pipe:
 
 
 def format_side(result: dict) -> str:
-    from hostsim.realtime.report import format_stats
+    from hostsim.realtime.report import format_controller, format_drive, format_stats
 
     lines = [
         "exohil node %s on %s: %.2f s, stopped by %s"
         % (result["role"], result["bus"], result["wall_time_s"], result["stopped_by"])
     ]
     if result["role"] == "controller":
-        c = result["controller"]
-        lines.append(
-            "controller: phase %s, %d cycles tracked, %d overruns%s"
-            % (
-                c["phase"],
-                c["tracked_cycles"],
-                c["overruns"],
-                ", stop: " + c["stop_reason"] if c["stop_reason"] else "",
-            )
-        )
+        lines.append(format_controller(result["controller"]))
     else:
-        for d in result["drives"]:
-            lines.append(
-                "drive %(node_id)d: %(nmt_state)s, %(cia402_state)s, stage %(power_stage)s, "
-                "rod %(rod_length_mm).1f mm" % d
-            )
+        lines.extend(format_drive(d) for d in result["drives"])
     lines.extend(format_stats(result["stats"]))
     return "\n".join(lines)

@@ -107,7 +107,7 @@ def problems(result: dict, scenario) -> list[str]:
 
 
 def format_run(result: dict) -> str:
-    from hostsim.realtime.report import format_realtime
+    from hostsim.realtime.report import format_controller, format_drive, format_realtime
 
     lines = [
         "exohil run --realtime: scenario %s, seed %d, %.1f s on %s (wall %.1f s)%s"
@@ -120,22 +120,9 @@ def format_run(result: dict) -> str:
             ", interrupted" if result["interrupted"] else "",
         )
     ]
-    c = result["controller"]
-    if c is not None:
-        lines.append(
-            "controller: phase %s, %d cycles tracked, %d overruns%s"
-            % (
-                c["phase"],
-                c["tracked_cycles"],
-                c["overruns"],
-                ", stop: " + c["stop_reason"] if c["stop_reason"] else "",
-            )
-        )
-    for d in result["drives"] or []:
-        lines.append(
-            "drive %(node_id)d: %(nmt_state)s, %(cia402_state)s, stage %(power_stage)s, "
-            "rod %(rod_length_mm).1f mm" % d
-        )
+    if result["controller"] is not None:
+        lines.append(format_controller(result["controller"]))
+    lines.extend(format_drive(d) for d in result["drives"] or [])
     lines.extend(format_realtime(result["realtime"]))
     if "log" in result:
         lines.append("log: %(path)s (%(frames)d frames, wall-clock timestamps)" % result["log"])

@@ -10,6 +10,24 @@ def _dist(d) -> str:
     return "min %(min).0f, median %(median).0f, p99 %(p99).0f, max %(max).0f us (%(count)d)" % d
 
 
+def format_controller(c: dict) -> str:
+    """The line of a real-time run's controller result."""
+    return "controller: phase %s, %d cycles tracked, %d overruns%s" % (
+        c["phase"],
+        c["tracked_cycles"],
+        c["overruns"],
+        ", stop: " + c["stop_reason"] if c["stop_reason"] else "",
+    )
+
+
+def format_drive(d: dict) -> str:
+    """The line of one drive's result in a real-time run."""
+    return (
+        "drive %(node_id)d: %(nmt_state)s, %(cia402_state)s, stage %(power_stage)s, "
+        "rod %(rod_length_mm).1f mm" % d
+    )
+
+
 def format_stats(stats: dict, label: str = "") -> list[str]:
     """Lines for one side's statistics."""
     prefix = label + " " if label else ""
