@@ -146,39 +146,17 @@ def replay(spec, events):
 
 
 def record(tracker, duration_s, sync="parallel"):
+    from hostsim.controller_replay import record_controller_run, tracker_spec
     from hostsim.runner import LockstepRunner, RunConfig
     from hostsim.scenario import LUMBAR_RAMP_US, lumbar
-    from hostsim.trackers import constructor_args
 
     runner = LockstepRunner(
         lumbar(), RunConfig(duration_s=duration_s, seed=0, tracker=tracker, sync=sync)
     )
-    ctrl = runner.controller
-    events, outputs = [], []
-    receive, step = ctrl.receive, ctrl.step
-
-    def rec_receive(frame, now):
-        events.append(["r", now, frame.can_id, list(frame.data)])
-        return receive(frame, now)
-
-    def rec_step(now):
-        events.append(["s", now])
-        frames = step(now)
-        outputs.append([[f.can_id, list(f.data)] for f in frames])
-        return frames
-
-    ctrl.receive, ctrl.step = rec_receive, rec_step
-    runner.run()
-    tc = ctrl.config.tracker
-    sync_spec = None
-    if sync != "parallel":
-        sync_spec = [type(tc.sync).__name__, constructor_args(tc.sync)]
-        tc = tc.tracker
-    tracker_spec = {tracker: constructor_args(tc)}
-    spec = dict(tracker_spec)  # (MicroPython parses this file too: no ** in displays)
-    spec["sync"] = sync_spec
+    events, outputs = record_controller_run(runner)
+    spec = tracker_spec(runner.controller.config.tracker, tracker)
     spec["ramp_us"] = LUMBAR_RAMP_US
-    spec["cycle_us"] = ctrl.config.cycle_us
+    spec["cycle_us"] = runner.controller.config.cycle_us
     spec["events"] = events
     return spec, outputs
 

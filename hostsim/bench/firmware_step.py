@@ -35,7 +35,7 @@ def record(path: Path, duration_s: float, **run_options) -> int:
 
     scenario = SCENARIOS[DEFAULT_SCENARIO]()
     runner = LockstepRunner(scenario, RunConfig(duration_s=duration_s, **run_options))
-    from hostsim.trackers import describe
+    from hostsim.controller_replay import describe
 
     ctrl = runner.controller
     header = {

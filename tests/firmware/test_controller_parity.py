@@ -12,9 +12,9 @@ import subprocess
 import pytest
 from repo_paths import ROOT
 
+from hostsim.controller_replay import record_controller_run, tracker_spec
 from hostsim.runner import LockstepRunner, RunConfig
 from hostsim.scenario import LUMBAR_RAMP_US, lumbar, rod_exercise
-from hostsim.trackers import constructor_args
 
 MICROPYTHON = shutil.which("micropython")
 
@@ -45,33 +45,13 @@ def _record(scenario, duration_s, tracker="pd", sync="parallel"):
         scenario, RunConfig(duration_s=duration_s, seed=5, tracker=tracker, sync=sync)
     )
     ctrl = runner.controller
-    events, outputs = [], []
-    receive, step = ctrl.receive, ctrl.step
-
-    def rec_receive(frame, now_us):
-        events.append(["r", now_us, frame.can_id, list(frame.data)])
-        return receive(frame, now_us)
-
-    def rec_step(now_us):
-        events.append(["s", now_us])
-        frames = step(now_us)
-        outputs.append([[f.can_id, list(f.data)] for f in frames])
-        return frames
-
-    ctrl.receive, ctrl.step = rec_receive, rec_step
-    runner.run()
+    events, outputs = record_controller_run(runner)
     outputs.append(
         [ctrl.cycles_run, ctrl.phase, ctrl.ref_um, ctrl.torque_permille, ctrl.stale_rods]
     )
-    tc = ctrl.config.tracker
-    sync_spec = None
-    if sync != "parallel":
-        sync_spec = [type(tc.sync).__name__, constructor_args(tc.sync)]
-        tc = tc.tracker
     ref = ctrl.config.reference
     spec = {
-        tracker: constructor_args(tc),
-        "sync": sync_spec,
+        **tracker_spec(ctrl.config.tracker, tracker),
         "reference": (
             ["rod_moves", [[s.repeat, [list(m) for m in s.moves]] for s in ref.sequences]]
             if hasattr(ref, "sequences")
